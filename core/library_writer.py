@@ -1,0 +1,208 @@
+"""Stream sprites into a new library directory, atomically.
+
+Sprites are appended one at a time straight to ``.npy`` files inside a hidden
+temp folder; memory use does not depend on how many there are. ``finish()``
+derives successors and displacements, optionally appends mirrored copies,
+writes the manifest and renames the folder into place. Leaving the ``with``
+block by an exception (or cancel) deletes the temp folder and leaves any
+existing library untouched.
+"""
+
+import os
+import shutil
+
+import numpy as np
+
+from .atomic import atomic_directory, atomic_write_json
+from .library import FORMAT, FORMAT_VERSION, save_tags
+from .npystream import NpyStreamWriter
+
+__all__ = ["LibraryWriter", "mirror_displacement"]
+
+
+def mirror_displacement(d, right):
+    """Reflect ground displacements ``d`` (N, 2) across the line perpendicular to ``right``.
+
+    ``right`` (N, 2) or (2,) is the unit ground vector along the image
+    horizontal, which a horizontal flip of the sprite reverses.
+    """
+    d = np.asarray(d, float)
+    r = np.broadcast_to(np.asarray(right, float), d.shape)
+    return d - 2.0 * np.sum(d * r, axis=-1, keepdims=True) * r
+
+
+class LibraryWriter:
+    """Write a sprite library sprite by sprite.
+
+    Parameters
+    ----------
+    dest : str
+        Library directory to create.
+    raster : dict
+        ``width``, ``height``, ``metres_per_pixel``, ``ground_row``.
+    fps : float
+        Frame rate of the footage.
+    source : dict
+        Source description (``path``, ``sha256``, frame count, size ...).
+    params : dict
+        Parameters that made the library (recorded in the manifest).
+    camera : dict, optional
+        Camera JSON (see :mod:`core.camera`).
+    overwrite : bool
+        Replace an existing library at ``dest`` once the new one is complete.
+
+    Examples
+    --------
+    >>> with LibraryWriter(dest, raster, 30.0, source, params) as w:  # doctest: +SKIP
+    ...     for frame in frames:
+    ...         w.add(rgba, shadow, ground_xy, size_wh, frame_index)
+    ...     w.finish(mirror=True, camera_right=(1.0, 0.0))
+    """
+
+    def __init__(self, dest, raster, fps, source, params, camera=None, overwrite=False):
+        self.dest = os.path.abspath(os.fspath(dest))
+        self.raster = {k: raster[k] for k in ("width", "height", "metres_per_pixel", "ground_row")}
+        self.fps = float(fps)
+        self.source = dict(source)
+        self.params = dict(params)
+        self.camera = camera
+        self._ctx = atomic_directory(self.dest, overwrite=overwrite)
+        self.tmp = None
+        self._finished = False
+        self.stats = {}
+
+    def __enter__(self):
+        self.tmp = self._ctx.__enter__()
+        h, w = int(self.raster["height"]), int(self.raster["width"])
+        self._rgba = NpyStreamWriter(os.path.join(self.tmp, "rgba.npy"), (h, w, 4), np.uint8)
+        self._shadow = NpyStreamWriter(os.path.join(self.tmp, "shadow.npy"), (h, w), np.uint8)
+        self._ground, self._size, self._frame, self._breaks = [], [], [], []
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        for wr in (self._rgba, self._shadow):
+            wr.close()
+        if exc_type is None and not self._finished:
+            exc_type = RuntimeError
+            exc = RuntimeError("LibraryWriter left without finish(); nothing was written")
+        if exc_type is not None:
+            self._ctx.__exit__(exc_type, exc, tb)
+            return False
+        return self._ctx.__exit__(None, None, None)
+
+    def __len__(self):
+        return len(self._frame)
+
+    def add(self, rgba, shadow, ground, size, source_frame, new_run=False):
+        """Append one sprite.
+
+        Parameters
+        ----------
+        rgba : ndarray (H, W, 4) uint8
+            Billboard image, straight alpha, RGB order.
+        shadow : ndarray (H, W) uint8
+            Shadow opacity.
+        ground : (float, float)
+            Ground position in metres.
+        size : (float, float)
+            Subject width and height on the billboard, metres.
+        source_frame : int
+            Frame index in the footage.
+        new_run : bool
+            Start a new run even if ``source_frame`` follows the previous one
+            (the previous sprite gets no natural successor).
+        """
+        self._rgba.append(rgba)
+        self._shadow.append(shadow)
+        self._ground.append((float(ground[0]), float(ground[1])))
+        self._size.append((float(size[0]), float(size[1])))
+        self._frame.append(int(source_frame))
+        self._breaks.append(bool(new_run))
+
+    def finish(self, mirror=False, camera_right=(1.0, 0.0), tags=None, extra_manifest=None):
+        """Derive successors and displacements, mirror, and write the manifest.
+
+        The library is renamed into place when the ``with`` block ends.
+
+        Parameters
+        ----------
+        mirror : bool
+            Append a horizontally mirrored copy of every sprite.
+        camera_right : array_like (2,) or (N, 2)
+            Ground direction of the image horizontal (see :func:`mirror_displacement`).
+        tags : dict, optional
+            Pose groups, tag -> sprite indices (of the unmirrored sprites; mirrored
+            copies get the same tags).
+        extra_manifest : dict, optional
+            More manifest fields (such as extraction statistics).
+        """
+        n = len(self._frame)
+        frames = np.asarray(self._frame, np.int64)
+        ground = np.asarray(self._ground, np.float64).reshape(n, 2)
+        size = np.asarray(self._size, np.float32).reshape(n, 2)
+        brk = np.asarray(self._breaks, bool)
+        succ = np.full(n, -1, np.int64)
+        if n > 1:
+            cont = (frames[1:] == frames[:-1] + 1) & ~brk[1:]
+            succ[:-1][cont] = np.arange(1, n)[cont]
+        disp = np.zeros((n, 2))
+        has = succ >= 0
+        disp[has] = ground[succ[has]] - ground[has]
+        # The last sprite of a run has no successor; it keeps its predecessor's
+        # motion so that playing it does not stop the actor dead.
+        pred = np.full(n, -1, np.int64)
+        pred[succ[has]] = np.nonzero(has)[0]
+        tail = ~has & (pred >= 0)
+        disp[tail] = disp[pred[tail]]
+        mirrored = np.zeros(n, bool)
+        if mirror and n:
+            self._append_mirrored(n)
+            right = np.asarray(camera_right, float)
+            right = right if right.ndim == 1 else right.reshape(n, 2)
+            disp = np.concatenate([disp, mirror_displacement(disp, right)])
+            ground = np.concatenate([ground, ground])
+            size = np.concatenate([size, size])
+            frames = np.concatenate([frames, frames])
+            succ = np.concatenate([succ, np.where(succ >= 0, succ + n, -1)])
+            mirrored = np.concatenate([mirrored, np.ones(n, bool)])
+        self._rgba.close()
+        self._shadow.close()
+        total = len(frames)
+        arrays = {
+            "ground": ground.astype(np.float32), "displacement": disp.astype(np.float32),
+            "size": size.astype(np.float32), "mirrored": mirrored,
+            "source_frame": frames.astype(np.int32), "successor": succ.astype(np.int32),
+        }
+        for name, arr in arrays.items():
+            np.save(os.path.join(self.tmp, name + ".npy"), arr, allow_pickle=False)
+        if tags:
+            full = {}
+            for k, v in tags.items():
+                v = [int(i) for i in v]
+                full[k] = v + ([i + n for i in v] if mirror else [])
+            save_tags(self.tmp, full)
+        manifest = {
+            "format": FORMAT, "version": FORMAT_VERSION, "count": int(total),
+            "count_original": int(n), "mirrored": bool(mirror and n),
+            "fps": self.fps, "raster": self.raster, "source": self.source,
+            "params": self.params, "camera": self.camera,
+            "arrays": {name: name + ".npy" for name in ["rgba", "shadow", *arrays]},
+        }
+        manifest.update(extra_manifest or {})
+        atomic_write_json(os.path.join(self.tmp, "manifest.json"), manifest)
+        self._finished = True
+
+    def _append_mirrored(self, n, block=256):
+        for writer in (self._rgba, self._shadow):
+            writer._fh.flush()
+            # The header still says 0 rows until close(): map the rows by hand.
+            mm = np.memmap(writer.path, dtype=writer.dtype, mode="r", offset=128,
+                           shape=(n,) + writer.row_shape)
+            for s in range(0, n, block):
+                writer.append(np.ascontiguousarray(mm[s:s + block, :, ::-1]))
+            del mm
+
+
+def remove_library(path):
+    """Delete a library directory (used by tests and the Blender UI)."""
+    shutil.rmtree(path)

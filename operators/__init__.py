@@ -1,0 +1,1 @@
+"""Operators: one user action per module. Each lists its classes in ``classes``."""

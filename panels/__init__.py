@@ -1,0 +1,1 @@
+"""Panels: UI only; ``draw()`` reads properties and never computes."""
