@@ -134,16 +134,19 @@ class Camera:
         return (o[:2] + s[..., None] * d[..., :2])
 
     def right_on_ground(self, ground_xy):
-        """Unit vector on the ground along the image's horizontal at ``ground_xy``.
+        """Unit ground vectors ``(..., 2)`` along a billboard's horizontal at ``ground_xy``.
 
+        A billboard at a ground point faces the camera; its horizontal axis is
+        perpendicular to the ground direction from the camera to the point.
         Mirroring a sprite horizontally reflects its motion across the line
         perpendicular to this vector.
         """
+        g = np.asarray(ground_xy, float)
         if self.model == "topdown":
-            return np.broadcast_to(np.array([1.0, 0.0]), np.shape(ground_xy)).copy()
-        r = self.R[0, :2]
-        r = r / np.linalg.norm(r)
-        return np.broadcast_to(r, np.shape(ground_xy)).copy()
+            return np.broadcast_to(np.array([1.0, 0.0]), g.shape).copy()
+        view = g - self.centre[:2]
+        right = np.stack([view[..., 1], -view[..., 0]], axis=-1)
+        return right / np.linalg.norm(right, axis=-1, keepdims=True)
 
     def metres_per_pixel_at(self, ground_xy):
         """Size in metres of one pixel on a camera-facing billboard standing at ``ground_xy``."""

@@ -19,6 +19,9 @@ PROG = "video_sprites"
 #: commands that live in the Blender layer, given by ``extra`` in :func:`main`)
 COMMANDS = {
     "synth": "synth",
+    "extract": "extract",
+    "calibrate": "calibrate",
+    "transitions": "transitions",
 }
 
 

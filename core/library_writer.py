@@ -93,6 +93,11 @@ class LibraryWriter:
     def __len__(self):
         return len(self._frame)
 
+    @property
+    def grounds(self):
+        """Ground positions of the sprites added so far, (N, 2)."""
+        return np.asarray(self._ground, np.float64).reshape(-1, 2)
+
     def add(self, rgba, shadow, ground, size, source_frame, new_run=False):
         """Append one sprite.
 

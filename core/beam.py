@@ -1,0 +1,149 @@
+"""Beam search (Section 4.1): the baseline and an initializer for the optimizer.
+
+Keeps the ``width`` cheapest partial sequences, extends each by every
+transition out of its last sprite (or, for an actor with a fixed end, into
+its first sprite, growing backwards from the end), and keeps the ``width``
+cheapest again. Partial sequences are scored on the steps played so far only
+(windows not yet reached cost nothing, the path's last-frame penalty only
+counts once its window is over): the limited look-ahead that Section 4.1
+describes. The best complete sequence (length within the actor's bounds)
+seen at any step, scored with the full cost, is the result.
+
+Several actors are searched one after another, each against the ones already
+found; actors not yet searched are absent.
+"""
+
+import time
+
+import numpy as np
+
+from .control_costs import Batch
+from .errors import VideoSpritesError
+from .progress import check_cancel, report
+
+__all__ = ["beam_search", "beam_search_all"]
+
+
+def _extend(csr, beams, at_end):
+    ends = beams[:, -1] if at_end else beams[:, 0]
+    starts, stops = csr.indptr[ends], csr.indptr[ends + 1]
+    counts = stops - starts
+    rep = np.repeat(np.arange(len(beams)), counts)
+    offs = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    nxt = csr.indices[np.repeat(starts, counts) + offs].astype(np.int64)
+    if at_end:
+        return np.concatenate([beams[rep], nxt[:, None]], axis=1)
+    return np.concatenate([nxt[:, None], beams[rep]], axis=1)
+
+
+def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None):
+    """Beam search for actor ``a``, the other active actors held fixed.
+
+    Parameters
+    ----------
+    model : core.control_costs.CostModel
+    a : int
+        Actor index.
+    width : int
+        Beam width.
+    rng : numpy.random.Generator, optional
+        Breaks ties among equally good starting sprites.
+    deadline : float, optional
+        ``time.monotonic()`` value at which to stop; the best complete sequence so
+        far is returned (``None`` if there is none yet).
+    cancel : callable, optional
+
+    Returns
+    -------
+    seq : ndarray or None
+    cost : float
+        Its cost (the part that depends on actor ``a``).
+    """
+    if width < 1:
+        raise VideoSpritesError(f"beam width must be at least 1, got {width}")
+    rng = np.random.default_rng(0) if rng is None else rng
+    m = model.models[a]
+    spec = m.spec
+    forward = spec.fixed == "start"
+    csr = m.graph.csr if forward else m.graph.csr.T.tocsr()
+    pinned = spec.start_sprite if forward else spec.end_sprite
+    if pinned is not None:
+        beams = np.array([[pinned]], np.int64)
+    else:
+        singles = np.arange(m.count, dtype=np.int64)[:, None]
+        b = Batch(m, singles, np.ones(m.count, np.int64))
+        b.partial = True
+        cost = model.actor_costs(a, b)
+        order = np.lexsort((rng.random(m.count), cost))
+        beams = singles[order[:width]]
+    best, best_cost = None, np.inf
+    lo, hi = spec.min_length, spec.max_length
+    for n in range(2, hi + 1):
+        check_cancel(cancel)
+        if deadline is not None and time.monotonic() >= deadline:
+            break
+        cand = _extend(csr, beams, forward)
+        if len(cand) == 0:
+            break
+        lengths = np.full(len(cand), n, np.int64)
+        b = Batch(m, cand, lengths)
+        b.partial = True
+        cost = model.actor_costs(a, b)
+        keep = np.argsort(cost, kind="stable")[:width]
+        beams = cand[keep]
+        if n >= lo:
+            fb = Batch(m, beams, np.full(len(beams), n, np.int64))
+            full = model.actor_costs(a, fb)
+            i = int(np.argmin(full))
+            if full[i] < best_cost:
+                best, best_cost = beams[i].copy(), float(full[i])
+    return best, best_cost
+
+
+def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, cancel=None):
+    """Beam search for every actor in turn; with ``time_limit``, widen while time remains.
+
+    With a time limit the search is repeated with widths ``width``, ``2 width``,
+    ``4 width`` ... and the best total is kept, so that it can be compared with
+    the replacement optimizer at equal time.
+
+    Returns
+    -------
+    sequences : list of ndarray
+    total : float
+    widths : list of int
+        The widths that completed.
+    """
+    t0 = time.monotonic()
+    deadline = None if time_limit is None else t0 + time_limit
+    best, best_total, widths = None, np.inf, []
+    w = int(width)
+    while True:
+        rng = np.random.default_rng(seed)
+        model.active[:] = False
+        seqs = []
+        ok = True
+        for a in range(model.n_actors):
+            dl = deadline if best is not None else None  # the first round always finishes
+            seq, _ = beam_search(model, a, w, rng, dl, cancel)
+            if seq is None:
+                if best is None:
+                    raise VideoSpritesError(f"actor {model.models[a].spec.name!r}: beam search found no "
+                                            f"sequence of {model.models[a].spec.min_length} frames or more")
+                ok = False
+                break
+            model.set_sequence(a, seq)
+            seqs.append(seq)
+            report(progress, (time.monotonic() - t0) / time_limit if time_limit else (a + 1) / model.n_actors,
+                   f"beam search width {w}, actor {a + 1}/{model.n_actors}")
+        if ok:
+            total = model.total()
+            widths.append(w)
+            if total < best_total:
+                best, best_total = seqs, total
+        if deadline is None or not ok or time.monotonic() >= deadline:
+            break
+        w *= 2
+    for a, s in enumerate(best):
+        model.set_sequence(a, s)
+    return best, float(best_total), widths

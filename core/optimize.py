@@ -1,0 +1,453 @@
+"""Optimization by repeated subsequence replacement (Section 4.2).
+
+Hill climbing over whole sequences: pick a pair of steps ``k <= l`` of one
+actor's sequence and replace
+
+- a middle piece ``s_k..s_l`` by ``S*(s_k -> t) S*(t -> s_l)`` for every
+  ``t`` in ``F(s_k) & B(s_l)``,
+- the start ``s_1..s_l`` by ``S*(t -> s_l)`` for every ``t`` in ``B(s_l)``,
+- the end ``s_k..s_n`` by ``S*(s_k -> t)`` for every ``t`` in ``F(s_k)``;
+
+all candidates are scored together with the vectorized total cost and the best
+is kept only if it lowers the cost. Candidates longer than the actor's
+``max_length`` are cut and shorter than ``min_length`` extended at the free end
+(the end for a fixed start, the start for a fixed end) with the cheapest
+continuation, so fixed-length actors get the same variety of moves.
+
+The approximating cost ``C^`` that defines ``F``, ``B`` and ``S*`` is the
+smoothness cost, plus the speed preference for actors that have one, plus an
+actor's frame constraint when most of the replaced steps lie in its window
+(Section 6.1). Several actors are optimized in turns of ``turn`` tries each,
+the others held fixed. The search ends when every actor has failed
+``patience`` tries in a row, after ``max_iterations`` tries, or at
+``time_limit``; only the time limit makes results depend on machine speed.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .control_costs import Batch
+from .errors import VideoSpritesError
+from .progress import check_cancel, report
+from .shortest_paths import PathSets
+
+__all__ = ["ApproxPaths", "OptimizeResult", "optimize", "random_sequence", "assemble_rows", "fit_lengths"]
+
+
+@dataclass
+class OptimizeResult:
+    """What :func:`optimize` returns.
+
+    Attributes
+    ----------
+    sequences : list of ndarray
+        Final sprite sequence per actor.
+    total : float
+        Total cost.
+    history : list of (float, int, float)
+        ``(seconds, iteration, total cost)`` at the start and after every accepted change.
+    iterations, accepted : int
+        Tries made and changes kept.
+    stopped : str
+        ``"patience"``, ``"iterations"`` or ``"time"``.
+    elapsed : float
+        Seconds.
+    """
+
+    sequences: list
+    total: float
+    history: list = field(default_factory=list)
+    iterations: int = 0
+    accepted: int = 0
+    stopped: str = ""
+    elapsed: float = 0.0
+
+
+class ApproxPaths:
+    """``F``/``B``/``S*`` under the approximating cost of each actor and move.
+
+    Parameters
+    ----------
+    model : core.control_costs.CostModel
+    plain : dict of int to PathSets
+        Path sets under the plain smoothness cost, per library index (from
+        :func:`core.shortest_paths.load_or_compute_paths`).
+    n_nearest : int
+        ``N`` for the lazily built variants.
+    seed : int
+    """
+
+    def __init__(self, model, plain, n_nearest, seed=0):
+        self.model = model
+        self.plain = plain
+        self.n_nearest = int(n_nearest)
+        self.seed = seed
+        self._variants = {}
+        self._frame_terms = [model.frame_terms(a) for a in range(model.n_actors)]
+        self._speed = [[t for t in model.terms_of[a] if t.kind == "speed" and t.actors[0] == a]
+                       for a in range(model.n_actors)]
+        self._next = {}
+
+    def for_frames(self, a, frames):
+        """The path sets for a move of actor ``a`` that replaces the steps at output ``frames``."""
+        terms = list(self._speed[a])
+        for t in self._frame_terms[a]:
+            w0, w1 = t.window
+            if np.mean((frames >= w0) & (frames < w1)) > 0.5:
+                terms.append(t)
+        lib = self.model.models[a].spec.library
+        if not terms:
+            return self.plain[lib]
+        key = (lib, tuple(id(t) for t in terms))
+        ps = self._variants.get(key)
+        if ps is None:
+            pen = sum(t.node_penalty(self.model.models[a]) for t in terms)
+            graph = self.model.models[a].graph.with_node_penalty(pen)
+            ps = PathSets(graph, self.n_nearest, seed=self.seed)
+            self._variants[key] = ps
+        return ps
+
+    def continuation(self, a):
+        """Per sprite, the cheapest next and previous sprite (natural ones first), ``-1`` if none."""
+        lib = self.model.models[a].spec.library
+        if lib not in self._next:
+            m = self.model.models[a]
+            self._next[lib] = (_cheapest(m.graph.csr, np.asarray(m.library.successor)),
+                               _cheapest(m.graph.csr.T.tocsr(), _inverse(np.asarray(m.library.successor))))
+        return self._next[lib]
+
+
+def _inverse(succ):
+    pred = np.full(len(succ), -1, np.int64)
+    has = succ >= 0
+    pred[succ[has]] = np.nonzero(has)[0]
+    return pred
+
+
+def _cheapest(csr, natural):
+    """Natural neighbour if any, else the cheapest edge of each row, else -1."""
+    m = csr.shape[0]
+    out = np.asarray(natural, np.int64).copy()
+    rows = np.repeat(np.arange(m), np.diff(csr.indptr))
+    if len(rows):
+        order = np.lexsort((csr.data, rows))
+        first = np.ones(len(order), bool)
+        first[1:] = rows[order][1:] != rows[order][:-1]
+        best = np.full(m, -1, np.int64)
+        best[rows[order][first]] = csr.indices[order][first]
+        out = np.where(out >= 0, out, best)
+    return out
+
+
+def assemble_rows(pieces):
+    """Concatenate padded pieces row by row.
+
+    Parameters
+    ----------
+    pieces : list of (ndarray (C, D) or (D,), ndarray (C,) or int)
+        Sprite arrays (a 1-D array is shared by all rows) and their lengths.
+
+    Returns
+    -------
+    seqs : ndarray (C, L) int64, padded with -1
+    lengths : ndarray (C,) int64
+    """
+    c = max(np.shape(ln)[0] if np.ndim(ln) else 1 for _, ln in pieces)
+    lens = [np.broadcast_to(np.asarray(ln, np.int64), (c,)) for _, ln in pieces]
+    total = np.sum(lens, axis=0)
+    out = np.full((c, max(int(total.max()), 1)), -1, np.int64)
+    offset = np.zeros(c, np.int64)
+    for (arr, _), ln in zip(pieces, lens):
+        arr = np.asarray(arr, np.int64)
+        if arr.ndim == 1:
+            arr = np.broadcast_to(arr, (c, len(arr)))
+        if arr.shape[1]:
+            rows, cols = np.nonzero(np.arange(arr.shape[1])[None, :] < ln[:, None])
+            out[rows, offset[rows] + cols] = arr[rows, cols]
+        offset += ln
+    return out, total
+
+
+def fit_lengths(seqs, lengths, lo, hi, fixed, nxt, prv):
+    """Cut or extend rows to lengths in ``[lo, hi]`` at the free end.
+
+    Extension follows ``nxt`` (fixed start) or ``prv`` (fixed end); rows that hit
+    a dead end come back with length 0.
+    """
+    seqs = np.asarray(seqs, np.int64)
+    lengths = np.asarray(lengths, np.int64)
+    c = len(lengths)
+    target = np.clip(lengths, lo, hi)
+    out = np.full((c, int(max(target.max(), 1))), -1, np.int64)
+    if fixed == "start":
+        keep = np.minimum(lengths, target)
+        cols = np.arange(out.shape[1])
+        src = np.take_along_axis(seqs, np.minimum(cols[None, :], seqs.shape[1] - 1).repeat(c, 0), axis=1)
+        out = np.where(cols[None, :] < keep[:, None], src, -1)
+        last = out[np.arange(c), np.maximum(keep - 1, 0)]
+        ok = np.ones(c, bool)
+        for j in range(int(keep.min()), int(target.max())):
+            need = (j >= keep) & (j < target) & ok
+            if not need.any():
+                continue
+            last = np.where(need, nxt[np.maximum(last, 0)], last)
+            ok &= ~(need & (last < 0))
+            out[need & ok, j] = last[need & ok]
+        return out, np.where(ok, target, 0)
+    # Fixed end: work on reversed rows so that the free end is the row's end.
+    rev = _reverse_rows(seqs, lengths)
+    r, n = fit_lengths(rev, lengths, lo, hi, "start", prv, nxt)
+    return _reverse_rows(r, n), n
+
+
+def _reverse_rows(seqs, lengths):
+    cols = np.arange(seqs.shape[1])[None, :]
+    idx = np.clip(lengths[:, None] - 1 - cols, 0, None)
+    return np.where(cols < lengths[:, None], np.take_along_axis(seqs, idx, axis=1), -1)
+
+
+def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
+    """A random walk through the transition graph: natural successors with
+    probability ``stay``, otherwise a random transition."""
+    spec = model_actor.spec
+    csr = model_actor.graph.csr
+    succ = np.asarray(model_actor.library.successor)
+    if spec.end_sprite is not None:
+        csr = csr.T.tocsr()
+        succ = _inverse(succ)
+    m = model_actor.count
+    start = spec.start_sprite if spec.start_sprite is not None else spec.end_sprite
+    for _attempt in range(50):
+        cur = int(start) if start is not None else int(rng.integers(m))
+        seq = [cur]
+        while len(seq) < length:
+            s = int(succ[cur])
+            lo, hi = csr.indptr[cur], csr.indptr[cur + 1]
+            if s >= 0 and (rng.random() < stay or hi == lo):
+                cur = s
+            elif hi > lo:
+                cur = int(csr.indices[rng.integers(lo, hi)])
+            else:
+                break
+            seq.append(cur)
+        if len(seq) == length:
+            seq = np.asarray(seq, np.int64)
+            return seq[::-1].copy() if spec.end_sprite is not None else seq
+    raise VideoSpritesError(f"actor {spec.name!r}: no sequence of {length} frames exists in its library "
+                            "(too few transitions)")
+
+
+_HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)
+
+
+def _move(rng, n, allow_start, allow_end):
+    """Pick a move kind and the steps ``k <= l``."""
+    kinds = ["middle"] + (["start"] if allow_start else []) + (["end"] if allow_end else [])
+    probs = np.array([0.6] + [0.2] * (len(kinds) - 1))
+    kind = kinds[rng.choice(len(kinds), p=probs / probs.sum())]
+    # Gaps log-uniform: mostly short pieces, sometimes long ones.
+    gap = int(np.exp(rng.uniform(0.0, np.log(max(n, 2)))))
+    if kind == "middle":
+        k = int(rng.integers(0, max(n - 1, 1)))
+        l = min(k + max(gap, 1), n - 1)
+        return kind, k, l
+    if kind == "start":
+        return kind, 0, int(min(gap, n - 1))
+    return kind, int(max(n - 1 - gap, 0)), n - 1
+
+
+def candidates(model, paths, a, seq, kind, k, l):
+    """Candidate sequences of actor ``a`` for one move, or ``None``."""
+    m = model.models[a]
+    n = len(seq)
+    frames = np.arange(k, l + 1)
+    if m.spec.fixed == "start":
+        frames = frames + m.spec.anchor_frame
+    else:
+        frames = frames + m.spec.anchor_frame - n + 1
+    ps = paths.for_frames(a, frames)
+    if kind == "middle":
+        ft, _ = ps.forward(seq[k])
+        bt, _ = ps.backward(seq[l])
+        fv, bv = np.nonzero(ft >= 0)[0], np.nonzero(bt >= 0)[0]
+        _, fi, bi = np.intersect1d(ft[fv], bt[bv], assume_unique=True, return_indices=True)
+        if fi.size == 0:
+            return None
+        fp, fl = ps.forward_paths(seq[k], fv[fi])
+        bp, bl = ps.backward_paths(seq[l], bv[bi])
+        pieces = [(seq[:k], k), (fp, fl), (bp[:, 1:], bl - 1), (seq[l + 1:], n - l - 1)]
+    elif kind == "start":
+        bt, _ = ps.backward(seq[l])
+        bv = np.nonzero(bt >= 0)[0]
+        bp, bl = ps.backward_paths(seq[l], bv)
+        pieces = [(bp, bl), (seq[l + 1:], n - l - 1)]
+    else:
+        ft, _ = ps.forward(seq[k])
+        fv = np.nonzero(ft >= 0)[0]
+        fp, fl = ps.forward_paths(seq[k], fv)
+        pieces = [(seq[:k], k), (fp, fl)]
+    seqs, lengths = assemble_rows(pieces)
+    lo, hi = m.spec.min_length, m.spec.max_length
+    if lengths.min() < lo or lengths.max() > hi:
+        nxt, prv = paths.continuation(a)
+        seqs, lengths = fit_lengths(seqs, lengths, lo, hi, m.spec.fixed, nxt, prv)
+        ok = lengths > 0
+        if not ok.any():
+            return None
+        seqs, lengths = seqs[ok], lengths[ok]
+    # Many t give the same sequence (every t on S*(s_k -> s_l) does): score each once.
+    if seqs.shape[1] <= len(_HASH):
+        key = np.where(seqs >= 0, seqs + 1, 0) @ _HASH[:seqs.shape[1]] + lengths * 1000003
+        _, first = np.unique(key, return_index=True)
+        first.sort()
+        seqs, lengths = seqs[first], lengths[first]
+    return seqs, lengths
+
+
+def part_batch(model, a, seq, kind, k, l, full, lengths):
+    """The changed parts of candidate rows as a :class:`Batch`, or ``None`` when nothing is shared.
+
+    With a fixed start, middle and end moves keep the head ``s_1..s_{k-1}``;
+    with a fixed end, middle and start moves keep the tail ``s_l..s_n``.
+    """
+    m = model.models[a]
+    cur = model.world.batches[a]
+    n = len(seq)
+    if m.spec.fixed == "start":
+        if kind == "start" or k == 0:
+            return None
+        return Batch(m, full[:, k:], lengths - k, anchor=cur.p[0, k], anchor_frame=cur.frames[0, k], shared=k,
+                     prev_sprite=int(seq[k - 1]))
+    if kind == "end" or l == 0:
+        return None
+    s = n - l
+    head = lengths - s
+    if head.min() < 1:
+        return None
+    width = int(head.max())
+    rows = full[:, :width]
+    last = rows[np.arange(len(rows)), head - 1]
+    anchor = cur.p[0, l] - m.displacement[last]
+    return Batch(m, np.where(np.arange(width)[None, :] < head[:, None], rows, -1), head, anchor=anchor,
+                 anchor_frame=cur.frames[0, l] - 1, shared=s, next_sprite=int(seq[l]))
+
+
+def optimize(model, paths, initial, patience=3000, max_iterations=None, time_limit=None, turn=100, seed=0,
+             progress=None, cancel=None, on_improvement=None):
+    """Minimize the total cost by repeated subsequence replacement.
+
+    Parameters
+    ----------
+    model : core.control_costs.CostModel
+    paths : ApproxPaths
+    initial : list of ndarray
+        Starting sequence per actor.
+    patience : int
+        Failed tries in a row after which an actor counts as converged.
+    max_iterations : int, optional
+        Budget of tries, all actors together.
+    time_limit : float, optional
+        Seconds.
+    turn : int
+        Tries per actor before the next actor's turn.
+    seed : int
+        Seed of the move choices.
+    progress, cancel : callable, optional
+        See :mod:`core.progress`; cancelling raises :class:`~core.errors.Cancelled`.
+    on_improvement : callable, optional
+        ``on_improvement(actor, sequence, total)`` after every accepted change
+        (for live previews).
+
+    Returns
+    -------
+    OptimizeResult
+    """
+    rng = np.random.default_rng(seed)
+    t0 = time.monotonic()
+    n_act = model.n_actors
+    seqs = [np.asarray(s, np.int64).copy() for s in initial]
+    for a, s in enumerate(seqs):
+        model.set_sequence(a, s)
+    current = [model.actor_cost(a) for a in range(n_act)]
+    total = model.total()
+    history = [(0.0, 0, total)]
+    fails = np.zeros(n_act, np.int64)
+    stale = np.zeros(n_act, bool)
+    coupled = [np.array([b for b in range(n_act) if b != a and _coupled(model, a, b)], np.int64)
+               for a in range(n_act)]
+    it = accepted = 0
+    stopped = "patience"
+    a = 0
+    last_report = 0.0
+    while True:
+        active = np.nonzero(fails < patience)[0]
+        if active.size == 0:
+            break
+        a = int(active[np.searchsorted(active, a) % active.size])
+        m = model.models[a]
+        allow_start = m.spec.start_sprite is None
+        allow_end = m.spec.end_sprite is None
+        if stale[a]:
+            current[a] = model.actor_cost(a)
+            stale[a] = False
+        reuse = model.reusable(a)
+        for _ in range(turn):
+            check_cancel(cancel)
+            elapsed = time.monotonic() - t0
+            if time_limit is not None and elapsed >= time_limit:
+                stopped = "time"
+                break
+            if max_iterations is not None and it >= max_iterations:
+                stopped = "iterations"
+                break
+            it += 1
+            seq = seqs[a]
+            kind, k, l = _move(rng, len(seq), allow_start, allow_end)
+            cand = candidates(model, paths, a, seq, kind, k, l)
+            improved = False
+            if cand is not None:
+                full, lengths = cand
+                batch = part_batch(model, a, seq, kind, k, l, full, lengths) if reuse else None
+                if batch is None:
+                    batch = Batch(m, full, lengths)
+                costs = model.actor_costs(a, batch)
+                best = int(np.argmin(costs))
+                if costs[best] < current[a] - 1e-9 * max(1.0, abs(current[a])):
+                    new = full[best, :lengths[best]].copy()
+                    seqs[a] = new
+                    model.set_sequence(a, new)
+                    # Coupled actors' costs change too; the total moves by a's change.
+                    fresh = model.actor_cost(a)
+                    total += fresh - current[a]
+                    current[a] = fresh
+                    stale[coupled[a]] = True
+                    accepted += 1
+                    improved = True
+                    history.append((time.monotonic() - t0, it, float(total)))
+                    if on_improvement is not None:
+                        on_improvement(a, new, float(total))
+            fails[a] = 0 if improved else fails[a] + 1
+            if fails[a] >= patience:
+                break
+            if progress is not None and elapsed - last_report > 0.25:
+                last_report = elapsed
+                frac = max(float(np.mean(np.minimum(fails, patience))) / patience,
+                           elapsed / time_limit if time_limit else 0.0,
+                           it / max_iterations if max_iterations else 0.0)
+                report(progress, frac, f"iteration {it}, cost {total:.4g}")
+        else:
+            a += 1
+            continue
+        if stopped in ("time", "iterations"):
+            break
+        a += 1
+    total = model.total()
+    history.append((time.monotonic() - t0, it, total))
+    report(progress, 1.0, f"done: {it} tries, cost {total:.4g}")
+    return OptimizeResult(seqs, total, history, it, accepted, stopped, time.monotonic() - t0)
+
+
+def _coupled(model, a, b):
+    return any(b in t.actors for t in model.terms_of[a])

@@ -1,0 +1,130 @@
+"""Import Footage: a clip (or image sequence) becomes a sprite library on disk,
+listed on the scene. The extraction runs in a worker thread (see ``_job``)."""
+
+import os
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+
+from ..core.errors import VideoSpritesError
+from ..core.extract import ExtractOptions, extract, library_paths
+from ._job import BackgroundJob
+
+VIDEO_EXTENSIONS = ("mp4", "mov", "avi", "mkv", "webm", "m4v", "mpg", "mpeg")
+IMAGE_EXTENSIONS = ("png", "jpg", "jpeg", "tif", "tiff", "bmp", "exr", "webp")
+
+
+def default_library_dir(footage):
+    """Beside the .blend (``//video_sprites``) when it is saved, else beside the footage."""
+    if bpy.data.filepath:
+        return bpy.path.abspath("//video_sprites")
+    return os.path.join(os.path.dirname(os.path.abspath(footage)), "video_sprites")
+
+
+class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
+    """Key a clip of a subject moving on a floor into a sprite library"""
+
+    bl_idname = "video_sprites.import_footage"
+    bl_label = "Import Footage"
+    bl_options = {"REGISTER", "UNDO"}
+    job_label = "Import Footage"
+
+    filepath: StringProperty(name="Footage", subtype="FILE_PATH", options={"SKIP_SAVE"})
+    filter_glob: StringProperty(default=";".join(f"*.{e}" for e in VIDEO_EXTENSIONS + IMAGE_EXTENSIONS),
+                                options={"HIDDEN"})
+    image_sequence: BoolProperty(name="Image Sequence",
+                                 description="Use every image in the chosen file's folder, in name order")
+    key: EnumProperty(name="Key", default="auto", items=(
+        ("auto", "Auto", "Decide from the footage (green screen, background subtraction or alpha)"),
+        ("chroma", "Chroma Key", "Green (or other colour) screen"),
+        ("difference", "Background Subtraction", "Static camera, no screen"),
+        ("alpha", "Alpha", "Images that already carry alpha"),
+    ))
+    mirror: BoolProperty(name="Mirror", default=True,
+                         description="Add a mirrored copy of every sprite (doubles the data)")
+    camera_file: StringProperty(name="Camera", subtype="FILE_PATH",
+                                description="Ground-calibrated CAMERA.json; empty means a top-down view")
+    scale: FloatProperty(name="Scale", default=0.001, min=1e-6, soft_max=0.1, precision=4, unit="LENGTH",
+                         description="Metres per pixel of a top-down view without a camera file")
+    subjects: IntProperty(name="Subjects", default=1, min=1, max=16,
+                          description="Track this many subjects, each into its own library")
+    min_motion: FloatProperty(name="Min Motion", default=0.0, min=0.0, unit="VELOCITY",
+                              description="Drop frames whose subject moves slower than this")
+    library_dir: StringProperty(name="Library Folder", subtype="DIR_PATH",
+                                description="Where the library goes (default: video_sprites beside the .blend)")
+    overwrite: BoolProperty(name="Overwrite", description="Replace an existing library of the same name")
+
+    @classmethod
+    def poll(cls, context):
+        if context.window_manager.video_sprites_job.running:
+            cls.poll_message_set("Another Video Sprites job is running")
+            return False
+        return True
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        for name in ("image_sequence", "key", "mirror", "camera_file", "scale", "subjects", "min_motion",
+                     "library_dir", "overwrite"):
+            layout.prop(self, name)
+
+    def invoke(self, context, event):
+        if not self.filepath:
+            context.window_manager.fileselect_add(self)
+            self._browsing = True
+            return {"RUNNING_MODAL"}
+        return BackgroundJob.invoke(self, context, event)
+
+    def execute(self, context):
+        if getattr(self, "_browsing", False) and context.window is not None:
+            # Chosen in the file browser: run again as a modal job with the
+            # same settings so the UI stays live during extraction.
+            self._browsing = False
+            settings = {p: getattr(self, p) for p in self.properties.keys() if p != "filter_glob"}
+            return bpy.ops.video_sprites.import_footage("INVOKE_DEFAULT", **settings)
+        return BackgroundJob.execute(self, context)
+
+    # -- BackgroundJob ------------------------------------------------------
+    def prepare(self, context):
+        footage = bpy.path.abspath(self.filepath)
+        if not footage:
+            raise VideoSpritesError("Import Footage: choose a video file or an image of a sequence")
+        if self.image_sequence and not os.path.isdir(footage):
+            footage = os.path.dirname(footage)
+        if not os.path.exists(footage):
+            raise VideoSpritesError(f"{footage}: no such file")
+        folder = bpy.path.abspath(self.library_dir) if self.library_dir else default_library_dir(footage)
+        stem = os.path.splitext(os.path.basename(os.path.normpath(footage)))[0]
+        dest = os.path.join(folder, stem + ".sprites")
+        camera = bpy.path.abspath(self.camera_file) if self.camera_file else None
+        options = ExtractOptions(key=self.key, mirror=self.mirror, subjects=self.subjects,
+                                 min_motion=self.min_motion, scale=self.scale)
+        options.validate()
+        overwrite = self.overwrite
+        for path in library_paths(dest, self.subjects):
+            if os.path.exists(path) and not overwrite:
+                raise VideoSpritesError(f"{path} already exists; tick Overwrite to replace it")
+
+        def work(progress, cancel):
+            os.makedirs(folder, exist_ok=True)
+            return extract(footage, dest, camera=camera, options=options, overwrite=overwrite,
+                           progress=progress, cancel=cancel)
+
+        return work
+
+    def finish(self, context, result):
+        libs = context.scene.video_sprites.libraries
+        for path, kept in zip(result.libraries, result.kept):
+            item = next((lib for lib in libs if os.path.normpath(bpy.path.abspath(lib.path)) ==
+                         os.path.normpath(path)), None)
+            if item is None:
+                item = libs.add()
+            item.name = os.path.basename(path)
+            item.path = path
+            item.count = kept * (2 if result.params.get("mirror") else 1)
+        context.scene.video_sprites.active_library = len(libs) - 1
+        self.report({"INFO"}, "; ".join(result.summary()))
+        return {"FINISHED"}
+
+
+classes = (VIDEO_SPRITES_OT_import_footage,)

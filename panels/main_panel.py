@@ -1,0 +1,78 @@
+"""The "Video Sprites" tab of the 3D view's sidebar (N panel).
+
+Lists the scene's sprite libraries, offers the add-on's actions and shows the
+progress of a running job. ``draw()`` only reads properties: the list lives on
+``Scene.video_sprites``, the progress on ``WindowManager.video_sprites_job``
+(updated by :class:`operators._job.BackgroundJob`).
+"""
+
+import bpy
+
+#: (operator idname, button text, icon) in workflow order. A button is drawn
+#: only once its operator is registered, so the panel works while operators
+#: are still being added; each operator's poll() greys its button out when it
+#: does not apply.
+ACTIONS = (
+    ("video_sprites.import_footage", "Import Footage", "FILE_MOVIE"),
+    ("video_sprites.find_transitions", "Find Transitions", "GRAPH"),
+    ("video_sprites.label_transitions", "Label Transitions", "CHECKMARK"),
+)
+
+# Blender 4.0 added UILayout.progress; older builds get a slider instead.
+_HAS_PROGRESS = "progress" in bpy.types.UILayout.bl_rna.functions
+
+
+def operator_registered(idname):
+    """Whether the operator ``"module.name"`` is registered with Blender."""
+    module, _, name = idname.partition(".")
+    return hasattr(bpy.types, f"{module.upper()}_OT_{name}")
+
+
+class VSPRITES_UL_libraries(bpy.types.UIList):
+    """One row per sprite library: its name and sprite count."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        row.prop(item, "name", text="", emboss=False, icon="RENDERLAYERS")
+        row.label(text=str(item.count))
+
+
+class VSPRITES_PT_main(bpy.types.Panel):
+    """Sprite libraries, actions and job progress."""
+
+    bl_idname = "VSPRITES_PT_main"
+    bl_label = "Video Sprites"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Video Sprites"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.video_sprites
+        job = context.window_manager.video_sprites_job
+
+        layout.label(text="Sprite Libraries")
+        layout.template_list("VSPRITES_UL_libraries", "", settings, "libraries",
+                             settings, "active_library", rows=3)
+        if 0 <= settings.active_library < len(settings.libraries):
+            layout.prop(settings.libraries[settings.active_library], "path", text="")
+        elif not settings.libraries:
+            layout.label(text="Import footage to make a library", icon="INFO")
+
+        actions = layout.column(align=True)
+        # One job at a time: the BackgroundJob progress is a single slot.
+        actions.enabled = not job.running
+        for idname, text, icon in ACTIONS:
+            if operator_registered(idname):
+                actions.operator(idname, text=text, icon=icon)
+
+        if job.running:
+            box = layout.box()
+            if _HAS_PROGRESS:
+                box.progress(text=job.label, factor=job.progress, type="BAR")
+            else:
+                box.prop(job, "progress", text=job.label, slider=True)
+            box.label(text="Esc cancels", icon="CANCEL")
+
+
+classes = (VSPRITES_UL_libraries, VSPRITES_PT_main)

@@ -1,0 +1,119 @@
+"""Fixtures for the Blender tier (tests that use the ``bpy`` module).
+
+Blender's user folders (preferences, extensions, their site-packages) are
+pointed at a temporary folder before ``bpy`` is imported, once per process,
+so tests never touch the real user's Blender setup. Import ``bpy`` in test
+modules as usual; this conftest has already imported it.
+
+Fixtures
+--------
+blender_user_dir : pathlib.Path, session
+    The temporary ``BLENDER_USER_RESOURCES`` folder.
+build_tool : module, session
+    ``tools/build_extension.py`` loaded as a module (``build()``,
+    ``blender_ext_script()``, ``BuildError``).
+extension_zip : pathlib.Path, session
+    The extension zip for this machine's platform (``linux-x64`` on CI), built
+    once per session with Blender's own builder into a temp folder. Wheels are
+    cached in the repo's ``wheels/`` folder, so only a fresh clone downloads.
+installed_addon : str, session
+    Installs ``extension_zip`` into the ``user_default`` repository with
+    ``bpy.ops.extensions.package_install_files`` and returns the add-on's
+    module name, ``"bl_ext.user_default.video_sprites"``.
+addon : module, function
+    The installed add-on's package (``bl_ext.user_default.video_sprites``),
+    enabled. Its submodules are reached as attributes after importing them,
+    e.g. ``importlib.import_module(addon.__name__ + ".core.library")``.
+    Operators are reached as ``bpy.ops.video_sprites.<name>``.
+fresh_file : None, function, autouse
+    Every test starts on an empty file: ``bpy.ops.wm.read_homefile(use_empty=True)``.
+    Add-ons stay enabled across it.
+
+Example::
+
+    def test_import_footage(addon, tmp_path):
+        scene = bpy.context.scene
+        assert bpy.ops.video_sprites.import_footage(filepath=..., directory=str(tmp_path)) == {"FINISHED"}
+        assert len(scene.video_sprites.libraries) == 1
+"""
+
+import atexit
+import importlib
+import importlib.util
+import os
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+ADDON_MODULE = "bl_ext.user_default.video_sprites"
+
+_USER_DIR = Path(tempfile.mkdtemp(prefix="video-sprites-blender-user-"))
+atexit.register(shutil.rmtree, _USER_DIR, ignore_errors=True)
+# The specific variables would override the umbrella one.
+for _var in ("BLENDER_USER_CONFIG", "BLENDER_USER_SCRIPTS", "BLENDER_USER_DATAFILES", "BLENDER_USER_EXTENSIONS"):
+    os.environ.pop(_var, None)
+os.environ["BLENDER_USER_RESOURCES"] = str(_USER_DIR)
+_BPY_WAS_LOADED = "bpy" in sys.modules
+
+import bpy  # noqa: E402  (after BLENDER_USER_RESOURCES on purpose)
+
+if not Path(bpy.utils.user_resource("EXTENSIONS")).resolve().is_relative_to(_USER_DIR.resolve()):
+    raise pytest.UsageError(
+        "bpy was imported before tests/blender/conftest.py could point BLENDER_USER_RESOURCES at a "
+        f"temporary folder (bpy preloaded: {_BPY_WAS_LOADED}); refusing to install into the real "
+        "Blender user folder")
+
+
+@pytest.fixture(scope="session")
+def blender_user_dir():
+    return _USER_DIR
+
+
+@pytest.fixture(scope="session")
+def build_tool():
+    spec = importlib.util.spec_from_file_location("video_sprites_build_extension",
+                                                  REPO / "tools" / "build_extension.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="session")
+def extension_zip(build_tool, tmp_path_factory):
+    ext = build_tool._load_blender_ext(build_tool.blender_ext_script())
+    platform = ext.platform_from_this_system()
+    if platform not in build_tool.PIP_PLATFORM_TAGS:
+        pytest.skip(f"the extension is not built for this platform ({platform})")
+    try:
+        (zip_path,) = build_tool.build([platform], output_dir=tmp_path_factory.mktemp("dist"),
+                                       log=lambda msg: None)
+    except build_tool.BuildError as err:
+        pytest.fail(f"building the extension failed: {err}")
+    return zip_path
+
+
+@pytest.fixture(scope="session")
+def installed_addon(extension_zip):
+    result = bpy.ops.extensions.package_install_files(
+        filepath=str(extension_zip), repo="user_default", enable_on_install=True)
+    assert result == {"FINISHED"}, f"installing {extension_zip.name} returned {result}"
+    return ADDON_MODULE
+
+
+@pytest.fixture
+def addon(installed_addon):
+    import addon_utils
+
+    if not addon_utils.check(installed_addon)[1]:
+        assert bpy.ops.preferences.addon_enable(module=installed_addon) == {"FINISHED"}
+    return importlib.import_module(installed_addon)
+
+
+@pytest.fixture(autouse=True)
+def fresh_file():
+    bpy.ops.wm.read_homefile(use_empty=True)
+    yield

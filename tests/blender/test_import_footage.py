@@ -1,0 +1,63 @@
+"""Import Footage through the operator, as a user (or a script) would run it."""
+
+import importlib
+import os
+
+import bpy
+import pytest
+
+
+@pytest.fixture
+def clip(addon, tmp_path):
+    synth = importlib.import_module(addon.__name__ + ".core.synth")
+    out = tmp_path / "walk.mp4"
+    synth.synthesize(out, frames=40, seed=2, size=(320, 240))
+    return out
+
+
+def test_import_footage_creates_library_on_scene(addon, clip, tmp_path):
+    libdir = tmp_path / "libs"
+    result = bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir), mirror=True)
+    assert result == {"FINISHED"}
+    libs = bpy.context.scene.video_sprites.libraries
+    assert len(libs) == 1
+    item = libs[0]
+    assert item.name == "walk.sprites"
+    library = importlib.import_module(addon.__name__ + ".core.library")
+    lib = library.load_library(item.path)
+    assert item.count == len(lib) > 0
+    assert lib.mirrored.any()
+    # running it again updates the same entry instead of listing it twice
+    assert bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir),
+                                                overwrite=True) == {"FINISHED"}
+    assert len(libs) == 1
+
+
+def test_import_footage_bad_file_reports_and_writes_nothing(addon, tmp_path):
+    bad = tmp_path / "broken.mp4"
+    bad.write_bytes(b"not a video at all" * 100)
+    libdir = tmp_path / "libs"
+    with pytest.raises(RuntimeError, match="broken.mp4"):
+        bpy.ops.video_sprites.import_footage(filepath=str(bad), library_dir=str(libdir))
+    assert len(bpy.context.scene.video_sprites.libraries) == 0
+    assert not libdir.exists() or os.listdir(libdir) == []
+
+
+def test_import_footage_keeps_existing_library(addon, clip, tmp_path):
+    libdir = tmp_path / "libs"
+    existing = libdir / "walk.sprites"
+    existing.mkdir(parents=True)
+    (existing / "mine.txt").write_text("keep me")
+    with pytest.raises(RuntimeError, match="already exists"):
+        bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir))
+    assert (existing / "mine.txt").read_text() == "keep me"
+
+
+def test_import_footage_greyed_out_while_a_job_runs(addon):
+    wm = bpy.context.window_manager
+    wm.video_sprites_job.running = True
+    try:
+        assert not bpy.ops.video_sprites.import_footage.poll()
+    finally:
+        wm.video_sprites_job.running = False
+    assert bpy.ops.video_sprites.import_footage.poll()

@@ -1,0 +1,170 @@
+"""A synthetic *motion library* for optimizer tests and benchmarks.
+
+The optimizer never looks at pixels, so sprites are 4 x 4 blanks; what matters
+is motion. Runs of a walking creature drift and turn, stop, walk and run, with
+a gait phase; the library is mirrored. A few long stops are tagged
+``"standing"`` (rare, like the paper's hamster standing up). Transitions follow
+eq. 1 on a feature distance of (gait phase, heading, speed), found with
+:class:`scipy.spatial.cKDTree`; natural successors cost zero.
+"""
+
+import os
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from core.library import load_library
+from core.library_writer import LibraryWriter
+from core.transition_store import save_transitions
+
+__all__ = ["make_motion_library", "WALK_SPEED", "RUN_SPEED"]
+
+WALK_SPEED = 0.3   # m/s
+RUN_SPEED = 0.75   # m/s
+_RASTER = {"width": 4, "height": 4, "metres_per_pixel": 0.02, "ground_row": 3}
+
+
+def _run_motion(rng, n, fps, stand_tagged):
+    """Heading, speed and gait phase of one run of ``n`` frames."""
+    # Piecewise speed targets: walks, runs, short stops; a tagged run holds a long stand.
+    speed_t = np.empty(n)
+    standing = np.zeros(n, bool)
+    t = 0
+    while t < n:
+        mode = rng.choice(3, p=[0.6, 0.3, 0.1])
+        dur = int(rng.integers(int(0.7 * fps), int(2.5 * fps)))
+        target = (WALK_SPEED * rng.uniform(0.6, 1.3), RUN_SPEED * rng.uniform(0.8, 1.2), 0.0)[mode]
+        speed_t[t:t + dur] = target
+        t += dur
+    if stand_tagged:
+        a = int(rng.integers(int(0.5 * fps), max(int(0.5 * fps) + 1, n - int(3.5 * fps))))
+        b = min(n, a + int(rng.uniform(2.2, 3.0) * fps))
+        speed_t[a:b] = 0.0
+        standing[a + int(0.3 * fps):b] = True
+    # First-order lag towards the targets: creatures speed up and slow down smoothly.
+    speed = np.empty(n)
+    s = speed_t[0]
+    for i in range(n):
+        s += (speed_t[i] - s) * 0.15
+        speed[i] = s
+    speed[standing] = 0.0
+    # Turn rate: a random walk with occasional sustained turns; no turning while still.
+    omega = np.cumsum(rng.normal(0, 0.25, n)) * 0.3
+    turns = rng.uniform(-1.4, 1.4, size=n // int(fps) + 1).repeat(int(fps))[:n]
+    omega = np.clip(omega + turns, -2.0, 2.0) * np.minimum(speed / WALK_SPEED, 1.0)
+    heading = rng.uniform(-np.pi, np.pi) + np.cumsum(omega) / fps
+    freq = np.where(speed > 0.02, 1.5 + 3.0 * speed, 0.0)
+    phase = rng.uniform(0, 2 * np.pi) + np.cumsum(2 * np.pi * freq / fps)
+    return heading, speed, phase, standing
+
+
+def _features(heading, speed, phase):
+    # Scales: a gait-phase gap of 0.5 rad, a heading gap of 0.15 rad or a speed gap
+    # of 0.1 m/s each make a distance of 1, the largest acceptable.
+    return np.column_stack([2.0 * np.cos(phase), 2.0 * np.sin(phase),
+                            6.7 * np.cos(heading), 6.7 * np.sin(heading), 10.0 * speed])
+
+
+def _transition_costs(feat, succ, radius=1.0, base=0.05):
+    """Eq. 1, ``C(i -> j) = D(i+1, j) + D(i, j-1) + base``, on feature distances."""
+    m = len(feat)
+    tree = cKDTree(feat)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    a = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(m)])
+    b = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(m)])
+    d = np.linalg.norm(feat[a] - feat[b], axis=1)
+    key = a.astype(np.int64) * m + b
+    order = np.argsort(key)
+    key, d = key[order], d[order]
+    pred = np.full(m, -1, np.int64)
+    has = succ >= 0
+    pred[succ[has]] = np.nonzero(has)[0]
+    # (x, j) with x = i + 1: i = pred(x) and j - 1 = pred(j) must exist.
+    x, j = key // m, key % m
+    ok = (pred[x] >= 0) & (pred[j] >= 0)
+    i, j, d1 = pred[x[ok]], j[ok], d[ok]
+    k2 = i * m + pred[j]
+    pos = np.minimum(np.searchsorted(key, k2), len(key) - 1)
+    hit = key[pos] == k2
+    i, j, c = i[hit], j[hit], d1[hit] + d[pos[hit]] + base
+    keep = (j != i) & (j != succ[i])
+    i, j, c = i[keep], j[keep], c[keep]
+    nat = np.nonzero(has)[0]
+    rows = np.concatenate([i, nat])
+    cols = np.concatenate([j, succ[nat]])
+    vals = np.concatenate([c, np.zeros(len(nat))])
+    return sp.csr_matrix((vals.astype(np.float32), (rows, cols)), shape=(m, m))
+
+
+def make_motion_library(dest, n_sprites=3000, fps=30.0, seed=0, tagged_runs=0.08, overwrite=True,
+                        transitions=True):
+    """Write a synthetic motion library with transitions, and return it loaded.
+
+    Parameters
+    ----------
+    dest : str
+        Library directory.
+    n_sprites : int
+        Sprites after mirroring (half are recorded, half mirrored).
+    fps : float
+        Frame rate.
+    seed : int
+        Seed.
+    tagged_runs : float
+        Fraction of runs holding a long, ``"standing"``-tagged stop.
+    overwrite : bool
+        Replace an existing library.
+    transitions : bool
+        Also find and save transitions.
+
+    Returns
+    -------
+    core.library.Library
+    """
+    rng = np.random.default_rng(seed)
+    n0 = n_sprites // 2
+    headings, speeds, phases, tags = [], [], [], []
+    lengths = []
+    total = 0
+    every = max(int(round(1.0 / tagged_runs)), 1) if tagged_runs > 0 else 0
+    while total < n0:
+        tagged = every > 0 and len(lengths) % every == 1
+        lo, hi = (int(4.5 * fps), int(6 * fps)) if tagged else (int(2 * fps), int(6 * fps))
+        n = int(min(rng.integers(lo, hi), n0 - total))
+        n = max(n, min(2, n0 - total))
+        h, s, p, st = _run_motion(rng, n, fps, tagged and n > 4 * fps)
+        headings.append(h)
+        speeds.append(s)
+        phases.append(p)
+        tags.append(np.nonzero(st)[0] + total)
+        lengths.append(n)
+        total += n
+    heading = np.concatenate(headings)
+    speed = np.concatenate(speeds)
+    phase = np.concatenate(phases)
+    with LibraryWriter(dest, _RASTER, fps, {"path": "synthetic", "sha256": ""},
+                       {"generator": "tests/core/motion_library.py", "seed": int(seed)},
+                       overwrite=overwrite) as w:
+        blank = np.zeros((4, 4, 4), np.uint8)
+        shadow = np.zeros((4, 4), np.uint8)
+        frame = 0
+        idx = 0
+        for n in lengths:
+            g = rng.uniform(-2.5, 2.5, 2)
+            for k in range(n):
+                w.add(blank, shadow, g, (0.05, 0.05), frame, new_run=(k == 0))
+                step = speed[idx] / fps
+                g = g + step * np.array([np.cos(heading[idx]), np.sin(heading[idx])])
+                frame += 1
+                idx += 1
+            frame += 10
+        w.finish(mirror=True, camera_right=(1.0, 0.0), tags={"standing": np.concatenate(tags).tolist()})
+    lib = load_library(dest)
+    if transitions:
+        # Mirroring across the image horizontal flips the heading's x component.
+        feat = _features(np.concatenate([heading, np.pi - heading]), np.concatenate([speed, speed]),
+                         np.concatenate([phase, phase]))
+        costs = _transition_costs(feat, lib.successor.astype(np.int64))
+        save_transitions(dest, costs, {"generator": "synthetic motion library", "radius": 1.0})
+    return lib

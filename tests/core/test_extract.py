@@ -1,0 +1,238 @@
+"""Extraction on synthetic footage with ground truth (paper Sections 2, 2.1)."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+from core.camera import Camera
+from core.errors import Cancelled, VideoSpritesError
+from core.extract import ExtractOptions, extract
+from core.keying import apply_key, fit_key
+from core.library import load_library
+from core.subjects import find_subjects, subject_alpha
+from core.synth import load_truth, synthesize
+
+
+@pytest.fixture(scope="module")
+def green_clip(tmp_path_factory):
+    out = tmp_path_factory.mktemp("green") / "walk.mp4"
+    truth = synthesize(out, frames=200, seed=4, size=(320, 240), background="green", masks=True)
+    return out, truth
+
+
+@pytest.fixture(scope="module")
+def plate_clip(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plate") / "walk.mp4"
+    truth = synthesize(out, frames=400, seed=4, size=(320, 240), background="plate", masks=True)
+    return out, truth
+
+
+@pytest.fixture(scope="module")
+def green_library(green_clip, tmp_path_factory):
+    clip, truth = green_clip
+    dest = tmp_path_factory.mktemp("libs") / "walk.lib"
+    result = extract(str(clip), str(dest), camera=Camera.from_json(truth["camera"]))
+    return load_library(dest), result, truth
+
+
+def _decoded(path):
+    import cv2
+    cap = cv2.VideoCapture(str(path))
+    frames = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(f)
+    return frames
+
+
+def _iou(a, b):
+    a, b = a > 0.5, b > 0.5
+    return (a & b).sum() / max((a | b).sum(), 1)
+
+
+@pytest.mark.parametrize("clip_name,kind", [("green_clip", "chroma"), ("plate_clip", "difference")])
+def test_soft_alpha_matches_true_mask(clip_name, kind, request):
+    clip, truth = request.getfixturevalue(clip_name)
+    frames = _decoded(clip)
+    masks = np.load(str(clip)[:-4] + ".masks.npy", mmap_mode="r")
+    model = fit_key(frames[::4], kind)
+    ious, soft = [], []
+    for row in truth["frames"]:
+        if not row["inside"]:
+            continue
+        i = row["index"]
+        alpha, _, _ = apply_key(model, frames[i])
+        subs = find_subjects(alpha, 1, 30)
+        assert subs, f"no subject in frame {i}"
+        full = np.zeros_like(alpha)
+        x0, y0, x1, y1 = subs[0].bbox
+        full[y0:y1, x0:x1] = subject_alpha(alpha, subs[0])
+        ious.append(_iou(full, masks[i] / 255.0))
+        soft.append(np.mean((full > 0.05) & (full < 0.95)) / max(np.mean(full > 0.5), 1e-9))
+    assert len(ious) > 30
+    assert np.mean(ious) >= 0.9, f"mean IoU {np.mean(ious):.3f}"
+    assert np.percentile(ious, 10) >= 0.85
+    assert np.mean(soft) > 0.02, "alpha has no soft edge"
+
+
+def _reference_ground(camera, mask):
+    """The paper's ground point computed on the true mask: the ray through the
+    lowest silhouette point (bottom edge of the lowest row, at the centroid column)."""
+    a = mask.astype(np.float64) / 255.0
+    ys, xs = np.nonzero(a > 0.5)
+    cx = (a.sum(axis=0) * np.arange(a.shape[1])).sum() / a.sum()
+    return camera.pixel_to_ground(np.array([cx, ys.max() + 0.5]))
+
+
+def test_ground_position_within_two_percent_of_walked_extent(green_library, green_clip):
+    lib, _, truth = green_library
+    clip, _ = green_clip
+    cam = Camera.from_json(truth["camera"])
+    masks = np.load(str(clip)[:-4] + ".masks.npy", mmap_mode="r")
+    ref = np.array([_reference_ground(cam, masks[f]) for f in lib.source_frame])
+    err = np.linalg.norm(lib.ground - ref, axis=1)
+    walked = np.array([r["ground"] for r in truth["frames"] if r["inside"]])
+    extent = np.linalg.norm(np.ptp(walked, axis=0))
+    assert extent > 0.5
+    assert np.percentile(err, 95) <= 0.02 * extent, f"95% error {np.percentile(err, 95):.4f} m of {extent:.2f} m"
+    # and the position follows the creature: displacement correlates with the truth's motion
+    truth_g = np.array([truth["frames"][f]["ground"] for f in lib.source_frame])
+    assert np.corrcoef(lib.ground[:, 0], truth_g[:, 0])[0, 1] > 0.95
+
+
+def test_billboard_height_independent_of_depth(green_library, green_clip):
+    lib, _, truth = green_library
+    clip, _ = green_clip
+    masks = np.load(str(clip)[:-4] + ".masks.npy", mmap_mode="r")
+    a = np.asarray(lib.rgba[..., 3]) > 127
+    rows = a.any(axis=2)
+    top = rows.argmax(axis=1)
+    corrected = lib.raster["ground_row"] - top
+    depth = np.array([truth["frames"][f]["depth"] for f in lib.source_frame])
+    raw = np.array([np.ptp(np.nonzero(masks[f] > 127)[0]) + 1 for f in lib.source_frame])
+    near = depth <= np.percentile(depth, 33)
+    far = depth >= np.percentile(depth, 67)
+    ratio_depth = np.median(depth[far]) / np.median(depth[near])
+    assert ratio_depth > 1.08, "clip does not walk from near to far enough to test"
+
+    def change(h):
+        return abs(np.median(h[far]) / np.median(h[near]) - 1.0)
+
+    # Uncorrected, the apparent height shrinks with depth; corrected, it stays.
+    assert change(raw) > 0.5 * (1 - 1 / ratio_depth)
+    assert change(corrected) < 0.03, f"near {np.median(corrected[near])} far {np.median(corrected[far])}"
+
+
+def test_border_frames_dropped_and_counted(green_library):
+    lib, result, truth = green_library
+    outside = {r["index"] for r in truth["frames"] if not r["inside"]}
+    assert outside, "the clip should have frames where the creature touches the border"
+    assert not outside & set(lib.source_frame.tolist())
+    dropped = result.dropped[0]
+    assert dropped["border"] + dropped["missing"] >= len(outside) * 0.9
+    assert result.kept[0] == len(lib)
+    assert lib.manifest["extraction"]["dropped"] == dropped
+
+
+def test_library_contents(green_library):
+    lib, result, truth = green_library
+    assert lib.rgba.shape[1:] == (lib.raster["height"], lib.raster["width"], 4)
+    assert lib.source["sha256"] if hasattr(lib, "source") else lib.manifest["source"]["sha256"]
+    assert lib.manifest["params"]["key_chosen"] == "chroma"
+    # natural successors link consecutive source frames only
+    s = lib.successor
+    has = s >= 0
+    assert_array_equal(lib.source_frame[s[has]], lib.source_frame[has] + 1)
+    # displacement is the ground step to the successor
+    assert_allclose(lib.displacement[has], lib.ground[s[has]] - lib.ground[has], atol=1e-5)
+    # the shadow is dark where the creature's feet meet the floor: under the ground row
+    gr = lib.raster["ground_row"]
+    band = np.asarray(lib.shadow[:, gr - 3:gr + 3]).astype(float)
+    assert band.mean() > np.asarray(lib.shadow[:, :5]).astype(float).mean() + 5
+
+
+def test_mirror_doubles_and_flips(green_clip, tmp_path):
+    clip, truth = green_clip
+    cam = Camera.from_json(truth["camera"])
+    extract(str(clip), str(tmp_path / "m.lib"), camera=cam, options=ExtractOptions(mirror=True, stop=60))
+    lib = load_library(tmp_path / "m.lib")
+    n = len(lib) // 2
+    assert len(lib) == 2 * n and lib.mirrored[n:].all() and not lib.mirrored[:n].any()
+    assert_array_equal(lib.rgba[n:], lib.rgba[:n, :, ::-1])
+    right = cam.right_on_ground(lib.ground[:n])
+    d, dm = lib.displacement[:n], lib.displacement[n:]
+    assert_allclose(np.sum(dm * right, axis=1), -np.sum(d * right, axis=1), atol=1e-5)
+    perp = np.stack([-right[:, 1], right[:, 0]], axis=1)
+    assert_allclose(np.sum(dm * perp, axis=1), np.sum(d * perp, axis=1), atol=1e-5)
+    s = lib.successor
+    assert_array_equal(s[n:][s[:n] >= 0], s[:n][s[:n] >= 0] + n)
+
+
+def test_existing_library_is_not_overwritten(green_clip, tmp_path):
+    clip, truth = green_clip
+    dest = tmp_path / "keep.lib"
+    dest.mkdir()
+    (dest / "precious.txt").write_text("mine")
+    with pytest.raises(VideoSpritesError, match="already exists"):
+        extract(str(clip), str(dest))
+    assert (dest / "precious.txt").read_text() == "mine"
+    extract(str(clip), str(dest), camera=Camera.from_json(truth["camera"]),
+            options=ExtractOptions(stop=40), overwrite=True)
+    assert not (dest / "precious.txt").exists()
+    assert len(load_library(dest)) > 0
+
+
+def test_cancel_leaves_nothing(green_clip, tmp_path):
+    clip, truth = green_clip
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) > 60
+
+    with pytest.raises(Cancelled):
+        extract(str(clip), str(tmp_path / "c.lib"), camera=Camera.from_json(truth["camera"]), cancel=cancel)
+    assert os.listdir(tmp_path) == []
+
+
+def test_progress_reported(green_clip, tmp_path):
+    clip, truth = green_clip
+    seen = []
+    extract(str(clip), str(tmp_path / "p.lib"), camera=Camera.from_json(truth["camera"]),
+            options=ExtractOptions(stop=50), progress=lambda f, m: seen.append(f))
+    assert seen[0] == 0.0 and seen[-1] == 1.0 and np.all(np.diff(seen) >= 0)
+
+
+def test_deterministic(green_clip, tmp_path):
+    clip, truth = green_clip
+    cam = Camera.from_json(truth["camera"])
+    for name in ("a", "b"):
+        extract(str(clip), str(tmp_path / name), camera=cam, options=ExtractOptions(stop=40))
+    a, b = load_library(tmp_path / "a"), load_library(tmp_path / "b")
+    assert_array_equal(a.rgba, b.rgba)
+    assert_array_equal(a.ground, b.ground)
+
+
+def test_min_motion_drops_still_frames(green_clip, tmp_path):
+    clip, truth = green_clip
+    stops = [r for r in truth["frames"] if r["state"] == "stop" and r["inside"]]
+    cam = Camera.from_json(truth["camera"])
+    res = extract(str(clip), str(tmp_path / "mm"), camera=cam, options=ExtractOptions(min_motion=0.08))
+    lib = load_library(tmp_path / "mm")
+    if stops:
+        assert res.dropped[0]["still"] > 0
+    speeds = np.linalg.norm(lib.displacement[lib.successor >= 0], axis=1) * lib.fps
+    assert np.median(speeds) >= 0.05
+
+
+def test_difference_key_on_plate(plate_clip, tmp_path):
+    clip, truth = plate_clip
+    res = extract(str(clip), str(tmp_path / "p"), camera=Camera.from_json(truth["camera"]))
+    assert res.key == "difference"
+    inside = sum(r["inside"] for r in truth["frames"])
+    assert res.kept[0] >= 0.9 * inside

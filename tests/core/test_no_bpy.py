@@ -1,0 +1,86 @@
+"""core/ and the plain-Python command line work where Blender cannot be imported."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+# Installed first in the child: any import of Blender's modules fails, as it
+# would in a Python without bpy (this venv has bpy, so it must be hidden).
+BLOCKER = r"""
+import importlib.abc, sys
+BLOCKED = ("bpy", "mathutils", "bpy_extras", "_bpy", "bmesh", "gpu")
+class _NoBlender(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in BLOCKED:
+            raise ImportError(f"{name} is blocked: this must run without Blender")
+        return None
+sys.meta_path.insert(0, _NoBlender())
+try:
+    import bpy
+except ImportError:
+    pass
+else:
+    raise SystemExit("blocker failed: bpy imported")
+"""
+
+IMPORT_ALL_CORE = BLOCKER + r"""
+import importlib, importlib.util, os, pkgutil
+repo = sys.argv[1]
+# Load the repo as the package video_sprites, as __main__.py and Blender do,
+# so the relative imports inside core resolve exactly as in use.
+spec = importlib.util.spec_from_file_location(
+    "video_sprites", os.path.join(repo, "__init__.py"), submodule_search_locations=[repo])
+pkg = importlib.util.module_from_spec(spec)
+sys.modules["video_sprites"] = pkg
+spec.loader.exec_module(pkg)
+core = importlib.import_module("video_sprites.core")
+
+def fail(name):
+    raise
+
+names = ["video_sprites.core"]
+for info in pkgutil.walk_packages(core.__path__, "video_sprites.core.", onerror=fail):
+    importlib.import_module(info.name)
+    names.append(info.name)
+leaked = sorted(m for m in sys.modules if m.split(".")[0] in BLOCKED)
+assert not leaked, leaked
+print("\n".join(names))
+"""
+
+
+def _run(code, *args):
+    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True,
+                          cwd=REPO, timeout=120)
+
+
+def test_every_core_module_imports_without_blender():
+    proc = _run(IMPORT_ALL_CORE, str(REPO))
+    assert proc.returncode == 0, proc.stderr
+    imported = set(proc.stdout.split())
+    expected = {"video_sprites.core." + p.relative_to(REPO / "core").with_suffix("").as_posix().replace("/", ".")
+                for p in (REPO / "core").rglob("*.py") if p.name != "__init__.py"}
+    assert expected <= imported, f"not imported: {sorted(expected - imported)}"
+    assert "video_sprites.core.cli" in imported
+
+
+def test_blocker_really_blocks_bpy():
+    proc = _run(BLOCKER + "\nimport bpy\n")
+    assert proc.returncode != 0
+    assert "bpy is blocked" in proc.stderr
+
+
+def test_command_line_help_runs_without_blender():
+    code = BLOCKER + r"""
+import runpy
+sys.argv = [sys.argv[1], "--help"]
+try:
+    runpy.run_path(sys.argv[0], run_name="__main__")
+finally:
+    leaked = sorted(m for m in sys.modules if m.split(".")[0] in BLOCKED)
+    assert not leaked, leaked
+"""
+    proc = _run(code, str(REPO))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("usage: video_sprites")
