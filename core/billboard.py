@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-__all__ = ["Raster", "ground_point", "billboard_homography", "warp_to_billboard"]
+__all__ = ["Raster", "ground_point", "lowest_point", "billboard_homography", "warp_to_billboard"]
 
 
 @dataclass(frozen=True)
@@ -51,18 +51,31 @@ def ground_point(camera, mask, origin, centroid):
     Returns
     -------
     uv : ndarray (2,)
-        The pixel: the lowest point of the silhouette, at the centroid's column
-        (its centroid for a top-down camera).
+        The pixel: the lowest point of the silhouette (:func:`lowest_point`),
+        or its centroid for a top-down camera.
     ground : ndarray (2,)
         Ground position in metres.
     """
     if camera.model == "topdown":
         uv = np.asarray(centroid, float)
     else:
-        rows = np.nonzero(mask.any(axis=1))[0]
-        # Bottom edge of the lowest pixel row, under the centroid.
-        uv = np.array([centroid[0], origin[1] + rows.max() + 0.5])
+        uv = lowest_point(mask, origin)
     return uv, camera.pixel_to_ground(uv)
+
+
+def lowest_point(mask, origin, band=0.15):
+    """The bottom edge of a silhouette, at the centre of its lowest part.
+
+    The row is the bottom edge of the lowest pixel row. The column is the mean
+    column of the silhouette's bottom ``band`` (a fraction of its height): the
+    feet, on average, rather than the single lowest foot or the centroid (which
+    drifts sideways off-centre, where the image's verticals lean).
+    """
+    rows = np.nonzero(mask.any(axis=1))[0]
+    top, bottom = rows.min(), rows.max()
+    start = int(bottom - max(band * (bottom - top + 1), 1) + 1)
+    ys, xs = np.nonzero(mask[start:bottom + 1])
+    return np.array([origin[0] + xs.mean(), origin[1] + bottom + 0.5])
 
 
 def billboard_homography(camera, ground, raster):

@@ -16,19 +16,25 @@ the decision boundary (``P(acceptable) = 1/2`` where ``score = b``).
 
 Thresholds:
 
-- stage 2: ``b2 / strictness``. ``strictness`` 1 is the learned boundary;
-  2 keeps pairs at most half as different.
+- stage 2, with labels: ``b2 / strictness``; ``strictness`` 1 is the boundary
+  learned from the labels.
+- stage 2, without labels: ``median D(k, k+1) / strictness`` over the natural
+  successor pairs: at strictness 1 a cut may be as visible as a typical step
+  from one frame to the next (then ``C <= 2 * median``); 2 keeps pairs at most
+  half as different. (The logistic boundary between successors and random
+  pairs lies about three typical steps out on real footage: too loose.)
 - stage 1: chosen so that stage 1 passes a fraction ``stage1_recall`` (0.99)
-  of the calibration pairs that stage 2 accepts. Stage 1 only saves time; it
-  should lose almost nothing that stage 2 would keep.
+  of the random calibration pairs (200,000) that stage 2 accepts. Stage 1
+  only saves time; it should lose almost nothing that stage 2 would keep.
 
 Training:
 
 - :func:`train_from_labels`: pairs labelled by a person (``i,j,acceptable`` CSV,
   :func:`read_labels`), as in the paper.
 - :func:`train_default`: no labels. Natural successors (contiguous footage
-  frames) are known-good pairs; random pairs are the other class. Its
-  boundary is "about as different as one frame from the next".
+  frames, the smoother half of them) are known-good pairs; random pairs are
+  the other class. The fit gives the weights; the threshold is the median
+  difference of one frame to the next.
 
 Both report a stratified k-fold cross-validated accuracy.
 """
@@ -262,12 +268,26 @@ def _stage1_threshold(s1_scores, accepted2, recall, fallback):
     return float(np.quantile(s1_scores[accepted2], recall))
 
 
-def _build(x_train, y_train, x_calib, scale, strictness, recall, l2, info, seed, cv=True):
+def _calibration_features(features, successor, n_pairs, seed):
+    """Features of random pairs: an unbiased sample of what stage 1 must pass."""
+    _, rand = sample_default_pairs(successor, n_pairs, seed + 7919)
+    return features.pair_features(rand[:, 0], rand[:, 1])
+
+
+def _build(x_train, y_train, x_calib, scale, strictness, recall, l2, info, seed, cv=True, reference=None,
+           x_extra=None):
     xn = x_train / scale
     w2, b2 = fit_logistic(xn, y_train, l2)
     w1, b1 = fit_logistic(xn[:, :CHEAP_FEATURES], y_train, l2)
     stage2 = LinearStage(w2, scale, b2 / strictness, b2)
+    if reference is not None:
+        # the typical visual difference of one frame to the next
+        stage2.threshold = float(np.median(stage2.score(reference))) / strictness
     stage1 = LinearStage(w1, scale[:CHEAP_FEATURES], b1 / strictness, b1)
+    # Random pairs stage 2 accepts are the pairs the search must find; while
+    # too few of them are accepted, the training pairs stand in.
+    if x_extra is not None and stage2.accept(x_calib).sum() < 20:
+        x_calib = np.concatenate([x_calib, x_extra])
     accepted2 = stage2.accept(x_calib)
     s1 = stage1.score(x_calib[:, :CHEAP_FEATURES])
     stage1.threshold = _stage1_threshold(s1, accepted2, recall, stage1.threshold)
@@ -289,7 +309,7 @@ def _check_strictness(strictness):
 
 
 def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, stage1_recall=0.99, l2=0.03,
-                  good_quantile=0.5, cv=True):
+                  good_quantile=0.5, cv=True, calibration_pairs=200000):
     """Learn a classifier from the footage itself, without labels.
 
     Parameters
@@ -298,7 +318,8 @@ def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, sta
     successor : ndarray (N,)
         Natural successors of the library.
     strictness : float
-        Higher keeps fewer pairs (stage-2 threshold ``b2 / strictness``).
+        Higher keeps fewer pairs (stage-2 threshold: the median ``D`` of
+        natural successor pairs divided by ``strictness``).
     seed : int
         Seeds the random pairs and the cross-validation folds.
     n_pairs : int
@@ -312,6 +333,8 @@ def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, sta
         known-good.
     cv : bool
         Report 5-fold cross-validated accuracy (``info["cv_accuracy"]``).
+    calibration_pairs : int
+        Random pairs on which the stage-1 threshold is calibrated.
 
     Returns
     -------
@@ -339,11 +362,13 @@ def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, sta
     keep = np.r_[smooth, np.ones(len(rand), bool)]
     info = {"source": "default", "good_pairs": int(smooth.sum()), "successor_pairs": int(len(good)),
             "good_quantile": float(good_quantile), "random_pairs": int(len(rand)), "seed": int(seed)}
-    return _build(x[keep], y[keep], x, scale, strictness, stage1_recall, l2, info, seed, cv)
+    calib = _calibration_features(features, successor, calibration_pairs, seed)
+    return _build(x[keep], y[keep], calib, scale, strictness, stage1_recall, l2, info, seed, cv, reference=x[y],
+                  x_extra=x)
 
 
 def train_from_labels(features, labels, successor, strictness=1.0, seed=0, n_pairs=5000,
-                      stage1_recall=0.99, l2=0.03, source=None, cv=True):
+                      stage1_recall=0.99, l2=0.03, source=None, cv=True, calibration_pairs=200000):
     """Learn a classifier from labelled pairs.
 
     Parameters
@@ -360,6 +385,8 @@ def train_from_labels(features, labels, successor, strictness=1.0, seed=0, n_pai
         Where the labels came from (recorded).
     cv : bool
         Report 5-fold cross-validated accuracy on the labels.
+    calibration_pairs : int
+        Random pairs on which the stage-1 threshold is calibrated.
 
     Returns
     -------
@@ -388,7 +415,9 @@ def train_from_labels(features, labels, successor, strictness=1.0, seed=0, n_pai
     scale = _scale(calib[len(good):]) if len(rand) else _scale(x)
     info = {"source": "labels", "labels": source, "acceptable": int(y.sum()),
             "unacceptable": int((~y).sum()), "seed": int(seed)}
-    return _build(x, y, np.concatenate([calib, x]), scale, strictness, stage1_recall, l2, info, seed, cv)
+    pool = _calibration_features(features, successor, calibration_pairs, seed)
+    return _build(x, y, pool, scale, strictness, stage1_recall, l2, info, seed, cv,
+                  x_extra=np.concatenate([calib, x]))
 
 
 def read_labels(path, n_sprites):

@@ -22,6 +22,7 @@ COMMANDS = {
     "extract": "extract",
     "calibrate": "calibrate",
     "transitions": "transitions",
+    "solve": "solve",
 }
 
 

@@ -29,7 +29,7 @@ from .spec import CollisionSpec, FrameSpec, LengthSpec, LocationSpec, PathSpec, 
 
 __all__ = ["Batch", "World", "ActorModel", "CostModel", "polyline_distance", "wrap_angle"]
 
-_STILL = 1e-5  # metres per frame below which a sprite has no direction of motion
+_STILL = 1e-4  # metres per frame below which a sprite has no direction of motion (3 mm/s at 30 fps)
 
 
 def wrap_angle(a):
@@ -406,21 +406,37 @@ class PathTerm(_Term):
         p = batch.p
         seg = np.full((c, width), seg0, np.int64)
         if seg0 < nseg - 1:
+            # Rows that passed every segment so far, and only the steps from the
+            # earliest of their passing steps on: later segments get cheaper.
             tau = lo.copy()
-            big = width + 1
+            rows = np.arange(c)
+            inc = np.zeros((c, width + 1), np.int64)
             px, py = p[..., 0], p[..., 1]
             for j in range(seg0, nseg - 1):
-                ok = (px * self.u[j, 0] + py * self.u[j, 1] - self.au[j] >= self.len[j]) & act
-                ok &= t[None, :] >= tau[:, None]
+                c0 = int(tau[rows].min())
+                if c0 >= width:
+                    break
+                full = rows.size == c
+                sx = px[:, c0:] if full else px[rows, c0:]
+                sy = py[:, c0:] if full else py[rows, c0:]
+                sa = act[:, c0:] if full else act[rows, c0:]
+                ok = sx * self.u[j, 0] + sy * self.u[j, 1] >= self.len[j] + self.au[j]
+                ok &= sa
+                ok &= t[None, c0:] >= tau[rows, None]
                 hit = ok.any(axis=1)
                 if not hit.any():
                     break
-                tau = np.where(hit, ok.argmax(axis=1), big)
-                seg += t[None, :] >= tau[:, None]
+                first = ok.argmax(axis=1)[hit] + c0
+                rows = rows[hit]
+                tau[rows] = first
+                inc[rows, first] += 1
+            seg += np.cumsum(inc[:, :width], axis=1)
         v = batch.v
         moving = np.hypot(v[..., 0], v[..., 1]) > _STILL
         da = np.abs(wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - self.ang[seg]))
-        ang = np.where(act & moving, da, 0.0)
+        # A still sprite has no direction; it counts as going across the path
+        # (pi / 2), so that standing is not a free way out of walking the path.
+        ang = np.where(act, np.where(moving, da, 0.5 * np.pi), 0.0)
         off = np.einsum("ijk,ijk->ij", p - self.a[seg], self.perp[seg])
         dist = np.where(act, off * off, 0.0)
         # Remaining at the window's last step (or where the actor holds, if it ends before).

@@ -228,29 +228,35 @@ def compute_features(library, small=16, velocity_window=5, align=True, block=256
     sh, sw = small_raster_shape(h, w, small)
     cheap = np.zeros((n, 7), np.float64)
     cheap[:, 0:2] = smoothed_velocity(library.displacement, library.successor, velocity_window)
-    planes = np.empty((n, 4, sh * sw), np.uint8)
+    planes = np.empty((n, sh * sw, 4), np.uint8)
+    fx, fy = sw / w, sh / h
     for start in range(0, n, block):
         check_cancel(cancel)
         rgba = np.asarray(library.rgba[start:start + block])
-        alpha = rgba[..., 3].astype(np.float32)
-        weight = alpha.sum(axis=(1, 2))
-        colour_sum = np.einsum("bhw,bhwc->bc", alpha, rgba[..., :3].astype(np.float32))
-        safe = np.where(weight > 0, weight, 1.0)
-        cheap[start:start + len(rgba), 2:5] = colour_sum / safe[:, None] / 255.0
-        cheap[start:start + len(rgba), 5] = weight / 255.0 * mpp * mpp
+        stop = start + len(rgba)
+        a16 = rgba[..., 3].astype(np.uint16)
+        product = rgba[..., :3] * a16[..., None]  # uint16: 255 * 255 fits
         premult = rgba.copy()
-        premult[..., :3] = np.round(rgba[..., :3] * (alpha[..., None] / 255.0)).astype(np.uint8)
+        premult[..., :3] = (product + 127) // 255
+        weight = a16.reshape(len(rgba), -1).sum(axis=1, dtype=np.uint64).astype(np.float64)
+        safe = np.where(weight > 0, weight, 1.0)
+        colour = np.einsum("bpc->bc", product.reshape(len(rgba), -1, 3).astype(np.float32))
+        cheap[start:stop, 2:5] = colour / (255.0 * safe[:, None])
+        cheap[start:stop, 5] = weight / 255.0 * mpp * mpp
         for k in range(len(rgba)):
-            m = cv2.moments(alpha[k])
+            m = cv2.moments(rgba[k, :, :, 3])
             cheap[start + k, 6] = _eccentricity(m)
-            img = premult[k]
+            tiny = cv2.resize(premult[k], (sw, sh), interpolation=cv2.INTER_AREA)
             if align and m["m00"] > 0:
                 # The extracted ground point jitters with the legs by a pixel or
-                # two; compare shapes with their alpha centroids aligned.
-                shift = np.float32([[1, 0, w / 2 - m["m10"] / m["m00"]], [0, 1, h / 2 - m["m01"] / m["m00"]]])
-                img = cv2.warpAffine(img, shift, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-            tiny = cv2.resize(img, (sw, sh), interpolation=cv2.INTER_AREA)
-            # RGBA (h, w, 4) -> planar alpha, R, G, B
-            planes[start + k] = tiny.reshape(-1, 4)[:, (3, 0, 1, 2)].T
-        report(progress, (start + len(rgba)) / n, f"features {start + len(rgba)}/{n}")
+                # two; compare shapes with their alpha centroids aligned (the
+                # sub-pixel shift is applied on the small raster).
+                dx = (w / 2 - m["m10"] / m["m00"]) * fx
+                dy = (h / 2 - m["m01"] / m["m00"]) * fy
+                tiny = cv2.warpAffine(tiny, np.float32([[1, 0, dx], [0, 1, dy]]), (sw, sh),
+                                      flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+            planes[start + k] = tiny.reshape(-1, 4)
+        report(progress, stop / n, f"features {stop}/{n}")
+    # RGBA per pixel -> planar alpha, R, G, B
+    planes = np.ascontiguousarray(planes[:, :, (3, 0, 1, 2)].transpose(0, 2, 1))
     return SpriteFeatures(cheap, planes, (sh, sw))

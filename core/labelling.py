@@ -178,11 +178,14 @@ class LabelSession:
 
         ``cv`` also reports the cross-validated accuracy (slower).
         """
+        # a lighter stage-1 calibration than find_transitions': here the
+        # classifier only ranks pairs to show
         if self.trained_on_labels:
             self.classifier = train_from_labels(self.features, self.labels, self.successor, self.strictness,
-                                                self.seed, source=self.path, cv=cv)
+                                                self.seed, source=self.path, cv=cv, calibration_pairs=20000)
         else:
-            self.classifier = train_default(self.features, self.successor, self.strictness, self.seed, cv=cv)
+            self.classifier = train_default(self.features, self.successor, self.strictness, self.seed, cv=cv,
+                                            calibration_pairs=20000)
         return self.classifier
 
     def next_pair(self):

@@ -242,10 +242,12 @@ def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)
 
 
-def _move(rng, n, allow_start, allow_end):
+def _move(rng, n, allow_start, allow_end, free="end"):
     """Pick a move kind and the steps ``k <= l``."""
     kinds = ["middle"] + (["start"] if allow_start else []) + (["end"] if allow_end else [])
-    probs = np.array([0.6] + [0.2] * (len(kinds) - 1))
+    # Replacing the free end is cheap to score and often pays; the pinned end moves the whole actor.
+    weight = {"middle": 0.6, "start": 0.3 if free == "start" else 0.1, "end": 0.3 if free == "end" else 0.1}
+    probs = np.array([weight[k] for k in kinds])
     kind = kinds[rng.choice(len(kinds), p=probs / probs.sum())]
     # Gaps log-uniform: mostly short pieces, sometimes long ones.
     gap = int(np.exp(rng.uniform(0.0, np.log(max(n, 2)))))
@@ -393,6 +395,7 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
             current[a] = model.actor_cost(a)
             stale[a] = False
         reuse = model.reusable(a)
+        free = "end" if m.spec.fixed == "start" else "start"
         for _ in range(turn):
             check_cancel(cancel)
             elapsed = time.monotonic() - t0
@@ -404,7 +407,7 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
                 break
             it += 1
             seq = seqs[a]
-            kind, k, l = _move(rng, len(seq), allow_start, allow_end)
+            kind, k, l = _move(rng, len(seq), allow_start, allow_end, free)
             cand = candidates(model, paths, a, seq, kind, k, l)
             improved = False
             if cand is not None:

@@ -189,7 +189,7 @@ def _rows(graph, sources, n_nearest, limit):
 class _Side:
     """One direction (forward or backward) of the sets, computed eagerly or lazily."""
 
-    def __init__(self, graph, n_nearest, limit, arrays=None, batch=256):
+    def __init__(self, graph, n_nearest, limit, arrays=None, batch=64):
         self.graph = graph
         self.n = int(n_nearest)
         self.limit = float(limit)
@@ -348,9 +348,9 @@ def _read_cache(folder, key, n_nearest, m):
         return None
 
 
-def load_or_compute_paths(library, graph, n_nearest=200, progress=None, cancel=None, batch=256, seed=0,
-                          use_cache=True):
-    """``F``/``B`` sets of a library under its plain smoothness cost, cached on disk.
+def load_or_compute_paths(library, graph, n_nearest=200, progress=None, cancel=None, batch=64, seed=0,
+                          use_cache=True, variant=""):
+    """``F``/``B`` sets of a library under its smoothness cost, cached on disk.
 
     Parameters
     ----------
@@ -367,6 +367,9 @@ def load_or_compute_paths(library, graph, n_nearest=200, progress=None, cancel=N
         Seed of the limit estimate.
     use_cache : bool
         Read and write ``LIBRARY/transitions/paths_N<n>/``.
+    variant : str
+        What ``graph`` adds to the plain transition costs (such as a step cost);
+        part of the cache key.
 
     Returns
     -------
@@ -375,7 +378,7 @@ def load_or_compute_paths(library, graph, n_nearest=200, progress=None, cancel=N
     if n_nearest < 2:
         raise VideoSpritesError(f"the set size N must be at least 2, got {n_nearest}")
     m = graph.n
-    key = transitions_key(library) if use_cache else None
+    key = transitions_key(library) + "/" + str(variant) if use_cache else None
     folder = _cache_dir(library, n_nearest)
     if use_cache:
         hit = _read_cache(folder, key, int(n_nearest), m)

@@ -364,6 +364,8 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
                 ctx.fail(f"'{key}' must be a sprite index, got {v!r}")
             sprites[key] = v
+        if sprites["start_sprite"] is not None and sprites["end_sprite"] is not None:
+            ctx.fail("give at most one of 'start_sprite' and 'end_sprite'")
         smooth = ctx.number(a, "smoothness", default=1.0, minimum=0)
         names[name] = i
         actors.append(ActorSpec(name, lib, fixed, pos, anchor, length, lo, hi, sprites["start_sprite"],

@@ -66,8 +66,12 @@ def _features(heading, speed, phase):
                             6.7 * np.cos(heading), 6.7 * np.sin(heading), 10.0 * speed])
 
 
-def _transition_costs(feat, succ, radius=1.0, base=0.05):
-    """Eq. 1, ``C(i -> j) = D(i+1, j) + D(i, j-1) + base``, on feature distances."""
+def _transition_costs(feat, succ, radius=1.0, base=0.05, per_sprite=24):
+    """Eq. 1, ``C(i -> j) = D(i+1, j) + D(i, j-1) + base``, on feature distances.
+
+    At most ``per_sprite`` transitions (the cheapest) leave each sprite, as a
+    classifier threshold would keep the graph sparse.
+    """
     m = len(feat)
     tree = cKDTree(feat)
     pairs = tree.query_pairs(radius, output_type="ndarray")
@@ -89,6 +93,12 @@ def _transition_costs(feat, succ, radius=1.0, base=0.05):
     hit = key[pos] == k2
     i, j, c = i[hit], j[hit], d1[hit] + d[pos[hit]] + base
     keep = (j != i) & (j != succ[i])
+    i, j, c = i[keep], j[keep], c[keep]
+    order = np.lexsort((j, c, i))
+    i, j, c = i[order], j[order], c[order]
+    counts = np.bincount(i, minlength=m)
+    rank = np.arange(len(i)) - np.repeat(np.cumsum(counts) - counts, counts)
+    keep = rank < per_sprite
     i, j, c = i[keep], j[keep], c[keep]
     nat = np.nonzero(has)[0]
     rows = np.concatenate([i, nat])

@@ -19,14 +19,14 @@ from core.synth import load_truth, synthesize
 @pytest.fixture(scope="module")
 def green_clip(tmp_path_factory):
     out = tmp_path_factory.mktemp("green") / "walk.mp4"
-    truth = synthesize(out, frames=200, seed=4, size=(320, 240), background="green", masks=True)
+    truth = synthesize(out, frames=240, seed=5, size=(640, 480), background="green", masks=True)
     return out, truth
 
 
 @pytest.fixture(scope="module")
 def plate_clip(tmp_path_factory):
     out = tmp_path_factory.mktemp("plate") / "walk.mp4"
-    truth = synthesize(out, frames=400, seed=4, size=(320, 240), background="plate", masks=True)
+    truth = synthesize(out, frames=400, seed=4, size=(640, 480), background="plate", masks=True)
     return out, truth
 
 
@@ -82,11 +82,13 @@ def test_soft_alpha_matches_true_mask(clip_name, kind, request):
 
 def _reference_ground(camera, mask):
     """The paper's ground point computed on the true mask: the ray through the
-    lowest silhouette point (bottom edge of the lowest row, at the centroid column)."""
-    a = mask.astype(np.float64) / 255.0
-    ys, xs = np.nonzero(a > 0.5)
-    cx = (a.sum(axis=0) * np.arange(a.shape[1])).sum() / a.sum()
-    return camera.pixel_to_ground(np.array([cx, ys.max() + 0.5]))
+    lowest silhouette point (bottom edge of the lowest row, at the mean column of
+    the bottom 15% of the silhouette)."""
+    a = mask > 127
+    ys, xs = np.nonzero(a)
+    top, bottom = ys.min(), ys.max()
+    band = ys >= bottom - max(0.15 * (bottom - top + 1), 1) + 1
+    return camera.pixel_to_ground(np.array([xs[band].mean(), bottom + 0.5]))
 
 
 def test_ground_position_within_two_percent_of_walked_extent(green_library, green_clip):
@@ -105,27 +107,62 @@ def test_ground_position_within_two_percent_of_walked_extent(green_library, gree
     assert np.corrcoef(lib.ground[:, 0], truth_g[:, 0])[0, 1] > 0.95
 
 
-def test_billboard_height_independent_of_depth(green_library, green_clip):
-    lib, _, truth = green_library
-    clip, _ = green_clip
-    masks = np.load(str(clip)[:-4] + ".masks.npy", mmap_mode="r")
+def _cutout_clip(folder, cam, grounds, height=0.5):
+    """Frames of a flat cut-out figure standing upright on the ground, facing the camera.
+
+    The figure (``height`` metres tall) is exactly the paper's planar-billboard
+    assumption, so after correction its height must not depend on depth.
+    """
+    import cv2
+
+    th, tw = 200, 120  # texture pixels
+    tex = np.zeros((th, tw, 4), np.uint8)
+    cv2.ellipse(tex, (60, 40), (26, 32), 0, 0, 360, (40, 60, 200, 255), -1, cv2.LINE_AA)
+    cv2.rectangle(tex, (30, 70), (90, 199), (30, 40, 150, 255), -1, cv2.LINE_AA)
+    mpt = height / th
+    folder.mkdir()
+    for k, g in enumerate(grounds):
+        g3 = np.array([g[0], g[1], 0.0])
+        right = np.append(cam.right_on_ground(np.asarray(g, float)), 0.0)
+        corners = np.array([[0, 0], [tw, 0], [tw, th], [0, th]], np.float32)
+        world = [g3 + (c[0] - tw / 2) * mpt * right + (th - c[1]) * mpt * np.array([0, 0, 1.0]) for c in corners]
+        H = cv2.getPerspectiveTransform(corners, cam.project(np.array(world)).astype(np.float32))
+        layer = cv2.warpPerspective(tex, H, cam.image_size, flags=cv2.INTER_AREA)
+        frame = np.empty((cam.image_size[1], cam.image_size[0], 3), np.float32)
+        frame[:] = (50, 190, 60)
+        a = layer[..., 3:].astype(np.float32) / 255
+        frame = layer[..., :3] * a + frame * (1 - a)
+        cv2.imwrite(str(folder / f"f{k:03d}.png"), frame.astype(np.uint8))
+
+
+@pytest.mark.parametrize("x", [0.0, -0.6])
+def test_billboard_height_independent_of_depth(tmp_path, x):
+    from core.synth_scene import synth_camera
+
+    cam = synth_camera((640, 480))
+    grounds = [(x, y) for y in np.linspace(-0.4, 1.6, 10)]
+    _cutout_clip(tmp_path / "frames", cam, grounds)
+    extract(str(tmp_path / "frames"), str(tmp_path / "lib"), camera=cam)
+    lib = load_library(tmp_path / "lib")
+    assert len(lib) == len(grounds)
+    assert_allclose(lib.ground, grounds, atol=0.02)
+    depth = cam.depth(np.c_[lib.ground, np.zeros(len(lib))])
+    assert depth.max() / depth.min() > 1.3, "the figure should go from near to far"
+    # in the footage the apparent height shrinks with depth ...
+    import cv2
+    raw = []
+    for k in range(len(grounds)):
+        img = cv2.imread(str(tmp_path / "frames" / f"f{k:03d}.png")).astype(int)
+        ys = np.nonzero(((img[..., 1] < img[..., 2] + 20) | (img[..., 1] < img[..., 0] + 20)).any(axis=1))[0]
+        raw.append(ys.max() - ys.min() + 1)
+    raw = np.array(raw, float)
+    assert raw[0] / raw[-1] > 1.25
+    # ... while the corrected billboard height stays within 3%, at the true metric height
     a = np.asarray(lib.rgba[..., 3]) > 127
-    rows = a.any(axis=2)
-    top = rows.argmax(axis=1)
-    corrected = lib.raster["ground_row"] - top
-    depth = np.array([truth["frames"][f]["depth"] for f in lib.source_frame])
-    raw = np.array([np.ptp(np.nonzero(masks[f] > 127)[0]) + 1 for f in lib.source_frame])
-    near = depth <= np.percentile(depth, 33)
-    far = depth >= np.percentile(depth, 67)
-    ratio_depth = np.median(depth[far]) / np.median(depth[near])
-    assert ratio_depth > 1.08, "clip does not walk from near to far enough to test"
-
-    def change(h):
-        return abs(np.median(h[far]) / np.median(h[near]) - 1.0)
-
-    # Uncorrected, the apparent height shrinks with depth; corrected, it stays.
-    assert change(raw) > 0.5 * (1 - 1 / ratio_depth)
-    assert change(corrected) < 0.03, f"near {np.median(corrected[near])} far {np.median(corrected[far])}"
+    top = a.any(axis=2).argmax(axis=1)
+    corrected = (lib.raster["ground_row"] - top).astype(float)
+    assert np.ptp(corrected) / corrected.mean() <= 0.03, corrected
+    assert_allclose(lib.size[:, 1], 0.5, rtol=0.05)
 
 
 def test_border_frames_dropped_and_counted(green_library):
@@ -220,19 +257,20 @@ def test_deterministic(green_clip, tmp_path):
 
 def test_min_motion_drops_still_frames(green_clip, tmp_path):
     clip, truth = green_clip
-    stops = [r for r in truth["frames"] if r["state"] == "stop" and r["inside"]]
+    stops = [r for r in truth["frames"][:150] if r["state"] == "stop" and r["inside"]]
+    assert stops, "the clip's first 150 frames should include a stop"
     cam = Camera.from_json(truth["camera"])
-    res = extract(str(clip), str(tmp_path / "mm"), camera=cam, options=ExtractOptions(min_motion=0.08))
+    res = extract(str(clip), str(tmp_path / "mm"), camera=cam, options=ExtractOptions(min_motion=0.08, stop=150))
     lib = load_library(tmp_path / "mm")
-    if stops:
-        assert res.dropped[0]["still"] > 0
+    assert res.dropped[0]["still"] >= 0.5 * len(stops)
     speeds = np.linalg.norm(lib.displacement[lib.successor >= 0], axis=1) * lib.fps
     assert np.median(speeds) >= 0.05
 
 
 def test_difference_key_on_plate(plate_clip, tmp_path):
     clip, truth = plate_clip
-    res = extract(str(clip), str(tmp_path / "p"), camera=Camera.from_json(truth["camera"]))
+    res = extract(str(clip), str(tmp_path / "p"), camera=Camera.from_json(truth["camera"]),
+                  options=ExtractOptions(stop=200))
     assert res.key == "difference"
-    inside = sum(r["inside"] for r in truth["frames"])
+    inside = sum(r["inside"] for r in truth["frames"][:200])
     assert res.kept[0] >= 0.9 * inside

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from core.features import FEATURE_NAMES, SpriteFeatures, compute_features, small_raster_shape
+from core.features import FEATURE_NAMES, SpriteFeatures, compute_features, small_raster_shape, smoothed_velocity
 from core.library import load_library
 from core.library_writer import LibraryWriter
 
@@ -35,9 +35,10 @@ def lib(tmp_path):
 
 
 def test_per_sprite_features(lib):
-    f = compute_features(lib, small=12)
+    f = compute_features(lib, small=12, align=False)
     assert f.small_shape == small_raster_shape(60, 40, 12) == (12, 8)
-    assert_allclose(f.cheap[:, :2], np.asarray(lib.displacement))
+    assert_allclose(f.cheap[:, :2], smoothed_velocity(lib.displacement, lib.successor, 5))
+    assert_allclose(compute_features(lib, velocity_window=1).cheap[:, :2], np.asarray(lib.displacement))
     # alpha-weighted mean colour; a half-transparent sprite has the same colour
     assert_allclose(f.cheap[0, 2:5], np.array([200, 100, 50]) / 255, atol=1e-6)
     assert_allclose(f.cheap[2, 2:5], np.array([200, 100, 50]) / 255, atol=1e-6)
@@ -53,7 +54,7 @@ def test_per_sprite_features(lib):
 
 
 def test_pair_differences(lib):
-    f = compute_features(lib, small=12)
+    f = compute_features(lib, small=12, align=False)
     i, j = np.array([0, 0, 1, 2, 4]), np.array([3, 1, 0, 4, 4])
     x = f.pair_features(i, j)
     assert x.shape == (5, len(FEATURE_NAMES))
@@ -87,3 +88,27 @@ def test_blocked_pixel_differences_match_unblocked(lib):
     assert_allclose(f.pixel_differences(i, j, block=7), f.pixel_differences(i, j, block=4096))
     with pytest.raises(IndexError):
         f.pixel_differences([0], [5])
+
+
+def test_smoothed_velocity_stays_within_runs():
+    d = np.array([[1, 0], [3, 0], [5, 0], [7, 0], [100, 0], [200, 0]], float)
+    succ = np.array([1, 2, 3, -1, 5, -1])  # runs 0-3 and 4-5
+    v = smoothed_velocity(d, succ, 3)
+    assert_allclose(v[:, 0], [(1 + 1 + 3) / 3, 3, 5, (5 + 7 + 7) / 3, (100 + 100 + 200) / 3, (100 + 200 + 200) / 3])
+    assert_allclose(smoothed_velocity(d, succ, 1), d)
+    with pytest.raises(ValueError):
+        smoothed_velocity(d, succ, 4)
+
+
+def test_alignment_compares_shapes_not_places(tmp_path):
+    with LibraryWriter(str(tmp_path / "lib"), RASTER, 30.0, {"path": "t"}, {}) as w:
+        for t, dx in enumerate((0, 6)):
+            img = np.zeros((60, 40, 4), np.uint8)
+            cv2.circle(img, (16 + dx, 30), 8, (200, 100, 50, 255), -1)
+            w.add(img, np.zeros((60, 40), np.uint8), (0, 0), (0.3, 0.5), t)
+        w.finish()
+    lib = load_library(str(tmp_path / "lib"))
+    moved = compute_features(lib, small=20, align=False).pixel_differences([0], [1])
+    aligned = compute_features(lib, small=20).pixel_differences([0], [1])
+    assert moved[0, 0] > 0.05
+    assert aligned[0, 0] < 0.1 * moved[0, 0]

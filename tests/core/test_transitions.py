@@ -470,11 +470,11 @@ def test_synthetic_footage_precision_and_recall(tmp_path):
     Truth per cut comparison (frame i+1 against j, and i against j-1):
     *matching*: gait phase within 1/8 stride and heading within 20 degrees;
     *near-perfect*: phase within 0.03 stride, heading within 0.1 rad and speed
-    within 0.1 m/s. Measured (seeds 1, 2, 3) at strictness 3: precision 0.97,
-    0.90, 0.99; recall of near-perfect cuts 0.48, 0.61, 0.67. The issue's
-    target (precision 0.9 at recall 0.5 on phase and heading alone) is not met
-    with these six features: frames at other depths are seen from another
-    elevation and look different at the same phase and heading.
+    within 0.1 m/s. Measured with the default classifier (seeds 1, 2, 3):
+    precision 0.985, 0.913, 0.998; recall of near-perfect cuts 0.44, 0.58,
+    0.62. The issue's target (precision 0.9 at recall 0.5) is met for seeds 2
+    and 3 only: frames at other depths are seen from another elevation and look
+    different at the same phase and heading.
     """
     from core.camera import Camera
     from core.extract import extract
@@ -511,9 +511,11 @@ def test_synthetic_footage_precision_and_recall(tmp_path):
         ti, tj, _ = non_natural(find_transitions(lib, strictness=strictness, write=False).costs, succ)
         return np.isin(i * n + j, ti * n + tj)
 
-    strict, loose = accepted(3.0), accepted(1.0)
-    precision = (strict & matching).sum() / strict.sum()
-    recall = (strict & perfect).sum() / perfect.sum()
-    assert precision >= 0.85, precision
+    default, loose = accepted(1.0), accepted(0.7)
+    precision = (default & matching).sum() / default.sum()
+    recall = (default & perfect).sum() / perfect.sum()
+    assert precision >= 0.9, precision
     assert recall >= 0.4, recall
-    assert precision >= 2 * (loose & matching).sum() / loose.sum()
+    # a lower strictness trades precision for recall
+    assert (loose & perfect).sum() / perfect.sum() > recall + 0.1
+    assert (loose & matching).sum() / loose.sum() < precision
