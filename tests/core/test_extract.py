@@ -255,8 +255,8 @@ def test_deterministic(green_clip, tmp_path):
     assert_array_equal(a.ground, b.ground)
 
 
-def test_min_motion_drops_still_frames(green_clip, tmp_path):
-    clip, truth = green_clip
+def test_min_motion_drops_still_frames(plate_clip, tmp_path):
+    clip, truth = plate_clip
     stops = [r for r in truth["frames"][:150] if r["state"] == "stop" and r["inside"]]
     assert stops, "the clip's first 150 frames should include a stop"
     cam = Camera.from_json(truth["camera"])
