@@ -4,9 +4,9 @@ Keeps the ``width`` cheapest partial sequences, extends each by every
 transition out of its last sprite (or, for an actor with a fixed end, into
 its first sprite, growing backwards from the end), and keeps the ``width``
 cheapest again. Partial sequences are scored on the steps played so far only
-(windows not yet reached cost nothing, the path's last-frame penalty only
-counts once its window is over): the limited look-ahead that Section 4.1
-describes. The best complete sequence (length within the actor's bounds)
+(windows not yet reached cost nothing, and the path's last-frame penalty is
+the path still left at the last step played): the limited look-ahead that
+Section 4.1 describes. The best complete sequence (length within the actor's bounds)
 seen at any step, scored with the full cost, is the result.
 
 Several actors are searched one after another, each against the ones already
@@ -89,14 +89,24 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None):
         b = Batch(m, cand, lengths)
         b.partial = True
         cost = model.actor_costs(a, b)
-        keep = np.argsort(cost, kind="stable")[:width]
-        beams = cand[keep]
+        order = np.argsort(cost, kind="stable")
         if n >= lo:
-            fb = Batch(m, beams, np.full(len(beams), n, np.int64))
+            top = cand[order[:width]]
+            fb = Batch(m, top, np.full(len(top), n, np.int64))
             full = model.actor_costs(a, fb)
             i = int(np.argmin(full))
             if full[i] < best_cost:
-                best, best_cost = beams[i].copy(), float(full[i])
+                best, best_cost = top[i].copy(), float(full[i])
+        # Keep beams that can go on, one per end sprite, so they do not all run into one dead end.
+        ends = cand[order, -1 if forward else 0]
+        alive = np.diff(csr.indptr)[ends] > 0
+        _, first = np.unique(ends, return_index=True)
+        uniq = np.zeros(len(order), bool)
+        uniq[first] = True
+        keep = order[alive & uniq][:width]
+        if keep.size == 0:
+            break
+        beams = cand[keep]
     return best, best_cost
 
 

@@ -199,18 +199,19 @@ def cross_validate(x, y, folds=5, seed=0, l2=0.03, max_rows=4000):
     Returns
     -------
     float or None
-        Mean accuracy over folds (None when a class has fewer than ``folds`` rows).
+        Mean accuracy over folds (fewer folds when a class has fewer than
+        ``folds`` rows; None when it has fewer than 2).
     """
     x = np.asarray(x, np.float64)
     y = np.asarray(y, bool)
-    if min(y.sum(), (~y).sum()) < folds:
-        return None
     rng = np.random.default_rng(seed)
     if len(y) > max_rows:
         pick = np.sort(rng.choice(len(y), max_rows, replace=False))
         x, y = x[pick], y[pick]
-        if min(y.sum(), (~y).sum()) < folds:
-            return None
+    # few labels: as many folds as the smaller class allows
+    folds = int(min(folds, y.sum(), (~y).sum()))
+    if folds < 2:
+        return None
     fold = np.empty(len(y), np.int64)
     for cls in (True, False):
         idx = np.nonzero(y == cls)[0]

@@ -99,7 +99,8 @@ class Batch:
             self.cut_lo = int(anchor_frame)
         elif shared:
             self.cut_hi = int(anchor_frame) + 1
-        # A partial batch (beam search) is scored on the steps it has played so far only.
+        # A partial batch (beam search) is scored on the steps it has played so far only
+        # (and on the path left so far).
         self.partial = False
 
     @property
@@ -437,8 +438,13 @@ class PathTerm(_Term):
         # A still sprite has no direction; it counts as going across the path
         # (pi / 2), so that standing is not a free way out of walking the path.
         ang = np.where(act, np.where(moving, da, 0.5 * np.pi), 0.0)
-        off = np.einsum("ijk,ijk->ij", p - self.a[seg], self.perp[seg])
-        dist = np.where(act, off * off, 0.0)
+        rel = p - self.a[seg]
+        off = np.einsum("ijk,ijk->ij", rel, self.perp[seg])
+        # Past the end of the last segment the path is over: going on along its
+        # line counts as leaving the path.
+        over = np.where(seg == nseg - 1, np.maximum(np.einsum("ijk,ijk->ij", rel, self.u[seg]) - self.len[seg], 0.0),
+                        0.0)
+        dist = np.where(act, off * off + over * over, 0.0)
         # Remaining at the window's last step (or where the actor holds, if it ends before).
         last = np.clip(np.maximum(hi, lo + 1) - 1, 0, batch.lengths - 1)
         rows = np.arange(c)
@@ -446,9 +452,8 @@ class PathTerm(_Term):
         pl = p[rows, last]
         pr = np.einsum("ij,ij->i", pl - self.a[sl], self.u[sl])
         remaining = self.len[sl] - np.clip(pr, 0.0, self.len[sl]) + self.after[sl]
-        if batch.partial:
-            end = batch.lengths if self.spec.window is None else self.spec.window[1] - batch.first
-            remaining = np.where(batch.lengths >= end, remaining, 0.0)
+        # A partial batch (beam search) is charged the path still left at its last
+        # step: that is what tells a beam that standing still gets it nowhere.
         return ang, dist, seg, remaining
 
     def _eval(self, a, batch, cache):

@@ -41,8 +41,8 @@ def least_certain_pairs(features, classifier, successor, labelled=None, count=1,
     features : core.features.SpriteFeatures
     classifier : core.classifier.TwoStageClassifier
     successor : ndarray (N,)
-    labelled : ndarray (L, 3), optional
-        Pairs already labelled.
+    labelled : ndarray (L, 2) or (L, 3), optional
+        Pairs already labelled (or otherwise not to offer).
     count : int or None
         How many pairs to return (None: all candidates).
     sample, neighbours : int
@@ -158,6 +158,7 @@ class LabelSession:
         self.labels = read_labels(self.path, n) if os.path.isfile(self.path) else np.zeros((0, 3), np.int64)
         self.current = None
         self.margin = None
+        self.skipped = np.zeros((0, 2), np.int64)
         self._round = 0
         self.retrain()
 
@@ -196,7 +197,8 @@ class LabelSession:
         acceptable or unacceptable candidate of the class still missing.
         """
         self._round += 1
-        pairs, margin = least_certain_pairs(self.features, self.classifier, self.successor, self.labels,
+        seen = np.concatenate([self.labels[:, :2], self.skipped])
+        pairs, margin = least_certain_pairs(self.features, self.classifier, self.successor, seen,
                                             count=None if not self.trained_on_labels else 1,
                                             seed=self.seed + self._round)
         if len(pairs) == 0:
@@ -222,6 +224,12 @@ class LabelSession:
         self.labels = set_label(self.labels, *self.current, acceptable)
         if save:
             self.save()
+        return self.next_pair()
+
+    def skip(self):
+        """Show another pair; the current one is not offered again this session."""
+        if self.current is not None:
+            self.skipped = np.concatenate([self.skipped, [self.current]])
         return self.next_pair()
 
     def save(self):

@@ -102,7 +102,7 @@ def estimate_limit(graph, n_nearest, rng, samples=48):
     return float(np.quantile(kth, 0.75) + 1e-6)
 
 
-def compute_rows(graph, sources, n_nearest, limit, widen=1):
+def compute_rows(graph, sources, n_nearest, limit, widen=0):
     """The ``n_nearest`` nearest sprites of each source and their parent slots.
 
     Sources that reach fewer than ``n_nearest`` sprites within ``limit`` are
@@ -163,13 +163,19 @@ def _rows(graph, sources, n_nearest, limit):
     dout = np.full((b, n), np.inf, np.float32)
     targets[rows, rank] = cols
     dout[rows, rank] = np.maximum(dist[rows, cols], 0.0)
-    # Sprite -> slot within the row, to turn predecessor sprites into parent slots.
-    slot_of = np.full((b, m), -1, np.int32)
-    slot_of[rows, cols] = rank
-    pr = pred[rows, cols]
+    # Sprite -> slot within the row, to turn predecessor sprites into parent slots:
+    # a sorted (row, sprite) key instead of a dense (B, M) table.
+    key = rows.astype(np.int64) * m + cols
+    korder = np.argsort(key)
+    skey = key[korder]
+    pr = pred[rows, cols].astype(np.int64)
     parent = np.full((b, n), -1, np.int32)
     has = pr >= 0
-    parent[rows[has], rank[has]] = slot_of[rows[has], pr[has]]
+    q = rows[has].astype(np.int64) * m + pr[has]
+    pos = np.minimum(np.searchsorted(skey, q), len(skey) - 1)
+    found = skey[pos] == q
+    hr, hk = rows[has][found], rank[has][found]
+    parent[hr, hk] = rank[korder[pos[found]]]
     # A target whose parent fell outside the N kept (ties at the cut) is dropped,
     # with everything below it: pointer doubling along parent slots.
     valid = targets >= 0

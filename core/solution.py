@@ -120,7 +120,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
     t_paths = time.monotonic() - t0
     paths = ApproxPaths(model, plain, n_nearest, seed=spec.seed)
     if opt["init"] == "beam":
-        init, _, _ = beam_search_all(model, opt["beam_width"], spec.seed, None, None, cancel)
+        init, _, _ = beam_search_all(model, opt["init_width"], spec.seed, None, None, cancel)
     else:
         init = [random_sequence(m, m.spec.length, rng) for m in model.models]
     remaining = None

@@ -154,13 +154,14 @@ class SpeedSpec:
 
 OPTIMIZER_DEFAULTS = {
     "method": "replace",      # or "beam"
-    "init": "random",         # or "beam"
+    "init": "beam",           # or "random"
     "n_nearest": 200,         # N, the size of F(i) and B(i)
     "patience": 3000,         # failed tries in a row (per actor) that end the search
     "max_iterations": None,   # tries in all
     "time_limit": None,       # seconds
     "turn": 100,              # tries per actor before the next actor's turn
-    "beam_width": 32,
+    "beam_width": 32,         # for the "beam" method
+    "init_width": 8,          # beam width of the initial sequences
 }
 
 

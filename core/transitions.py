@@ -33,7 +33,7 @@ from scipy.spatial import cKDTree
 from .atomic import atomic_write_bytes
 from .classifier import read_labels, train_default, train_from_labels
 from .errors import VideoSpritesError
-from .features import CHEAP_FEATURES, compute_features
+from .features import compute_features
 from .library import Library, load_library
 from .progress import check_cancel, report
 from .transition_store import save_transitions
@@ -300,7 +300,8 @@ def _open(library):
 
 
 def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max_candidates=200,
-                     n_train=5000, stage1_recall=0.99, write=True, progress=None, cancel=None):
+                     n_train=5000, stage1_recall=0.99, write=True, labels_optional=False, progress=None,
+                     cancel=None):
     """Find the transitions of a library and (by default) save them into it.
 
     Parameters
@@ -325,6 +326,10 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
         Fraction of stage-2 accepts that stage 1 must pass on the calibration pairs.
     write : bool
         Save into the library (``transitions/``, plus ``structure.png``).
+    labels_optional : bool
+        When the labels hold fewer than 2 pairs of either answer, learn from
+        the footage instead of failing (for labels found beside the library
+        rather than asked for).
     progress, cancel : callable, optional
         See :mod:`core.progress`.
 
@@ -349,10 +354,16 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
     if n < 2:
         raise VideoSpritesError(f"sprite library {lib.path} holds {n} sprite(s); transitions need at least 2")
     successor = np.asarray(lib.successor, np.int64)
-    label_source = None
+    label_source, labels_ignored = None, None
     if labels is not None and not isinstance(labels, np.ndarray):
         label_source = os.fspath(labels)
         labels = read_labels(label_source, n)
+    if labels is not None and labels_optional:
+        ok = np.asarray(labels, np.int64).reshape(-1, 3)[:, 2].astype(bool)
+        if ok.sum() < 2 or (~ok).sum() < 2:
+            labels_ignored = (f"{label_source or 'labels'}: {int(ok.sum())} acceptable and {int((~ok).sum())} "
+                              "unacceptable pairs, 2 of each needed; learned from the footage instead")
+            labels, label_source = None, None
     seconds = {}
 
     def stage(lo, hi):
@@ -391,6 +402,7 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
             "params": {"strictness": float(strictness), "seed": int(seed), "small_raster": list(feats.small_shape),
                        "max_candidates": int(max_candidates), "n_train": int(n_train),
                        "stage1_recall": float(stage1_recall), "labels": label_source,
+                       "labels_ignored": labels_ignored,
                        "labelled_pairs": None if labels is None else int(len(labels))},
             "library": {"path": lib.path, "source_sha256": (lib.manifest.get("source") or {}).get("sha256")}}
     if stats["transitions"] == 0:

@@ -32,20 +32,24 @@ def add_arguments(parser):
 def run(args):
     if args.labels and args.default_classifier:
         raise VideoSpritesError("give either --labels or --default-classifier, not both")
-    labels = args.labels
+    labels, found = args.labels, False
     if labels is None and not args.default_classifier:
         saved = labels_path(args.library)
         labels = saved if os.path.isfile(saved) else None
+        found = labels is not None
     if args.raster < 4:
         raise VideoSpritesError(f"--raster must be at least 4 pixels, got {args.raster}")
     res = find_transitions(args.library, labels=labels, strictness=args.strictness, seed=args.seed,
                            small=args.raster, max_candidates=args.max_candidates, write=not args.dry_run,
-                           progress=None if args.quiet else TextProgress())
+                           labels_optional=found, progress=None if args.quiet else TextProgress())
     clf = res.classifier
     if args.json:
         print(json.dumps({"stats": res.stats, "classifier": clf.to_json(), "written": res.written}, indent=2))
         return 0
-    src = f"labels {labels}" if labels else "learned from the footage (no labels)"
+    ignored = res.info["params"]["labels_ignored"]
+    if ignored:
+        print(f"note: {ignored}")
+    src = f"labels {labels}" if labels and not ignored else "learned from the footage (no labels)"
     print(f"classifier: {src}; strictness {args.strictness:g}")
     cv = clf.info.get("cv_accuracy")
     if cv is not None:

@@ -18,7 +18,8 @@ from core.library import load_library
 from core.library_writer import LibraryWriter
 from core.transition_store import save_transitions
 
-__all__ = ["make_motion_library", "WALK_SPEED", "RUN_SPEED"]
+__all__ = ["make_motion_library", "WALK_SPEED", "RUN_SPEED", "circle", "scene_a", "scene_b", "scene_c", "scene_d",
+           "scene_e", "scene_f", "solve_scene"]
 
 WALK_SPEED = 0.3   # m/s
 RUN_SPEED = 0.75   # m/s
@@ -178,3 +179,101 @@ def make_motion_library(dest, n_sprites=3000, fps=30.0, seed=0, tagged_runs=0.08
         costs = _transition_costs(feat, lib.successor.astype(np.int64))
         save_transitions(dest, costs, {"generator": "synthetic motion library", "radius": 1.0})
     return lib
+
+
+# --------------------------------------------------------------------------- scenes after Figure 7
+
+
+def circle(radius, segments=40, centre=(0.0, 0.0)):
+    """A closed circular polyline starting at angle 0, counter-clockwise."""
+    th = np.linspace(0.0, 2 * np.pi, segments + 1)
+    return np.column_stack([centre[0] + radius * np.cos(th), centre[1] + radius * np.sin(th)])
+
+
+def scene_a(frames=300, fps=30.0, speed=0.9 * WALK_SPEED):
+    """(a) Walk a circle: a path constraint; the circle is walkable in ``frames`` at ``speed``."""
+    radius = 0.8 * frames / fps * speed / (2 * np.pi)
+    pts = circle(radius)
+    spec = {"actors": [{"name": "hamster", "start": pts[0].tolist(), "length": frames,
+                        "min_length": frames // 2, "max_length": frames}],
+            "constraints": [{"type": "path", "actor": "hamster", "points": pts.tolist(), "angle_strength": 1.0,
+                             "distance_strength": 1000.0, "remaining_strength": 300.0, "tolerance": 0.05}]}
+    return spec, radius
+
+
+def scene_b(seconds=5.0, corner=(1.1, 1.1)):
+    """(b) Loiter near the centre, then be at the far corner at t = 4 s."""
+    return {"time_unit": "seconds",
+            "actors": [{"name": "hamster", "start": [0.0, 0.0], "length": seconds}],
+            "constraints": [
+                {"type": "location", "actor": "hamster", "target": [0.0, 0.0], "window": [0, 4], "strength": 0.5},
+                {"type": "location", "actor": "hamster", "target": list(corner), "window": [4, seconds],
+                 "strength": 50.0, "tolerance": 0.2}]}
+
+
+def scene_c(seconds=5.0, half=0.9, d_min=0.3):
+    """(c) Two actors cross each other's path, with anti-collision."""
+    return {"time_unit": "seconds",
+            "actors": [{"name": "left", "start": [-half, 0.0], "length": seconds},
+                       {"name": "right", "start": [half, 0.0], "length": seconds}],
+            "constraints": [
+                {"type": "location", "actor": "left", "target": [half, 0.0], "window": [seconds - 1, seconds],
+                 "strength": 20.0, "tolerance": 0.2},
+                {"type": "location", "actor": "right", "target": [-half, 0.0], "window": [seconds - 1, seconds],
+                 "strength": 20.0, "tolerance": 0.2},
+                {"type": "collision", "actors": ["left", "right"], "d_min": d_min, "strength": 200.0}]}
+
+
+def scene_d(path_seconds=4.0, stand_seconds=2.0):
+    """(d) Follow a curved path, then stand (tagged sprites) for ``stand_seconds``."""
+    end = path_seconds + stand_seconds
+    pts = [[0.0, 0.0], [0.35, 0.1], [0.6, 0.35], [0.7, 0.7]]
+    return {"time_unit": "seconds",
+            "actors": [{"name": "hamster", "start": pts[0], "length": end}],
+            "constraints": [
+                {"type": "path", "actor": "hamster", "points": pts, "window": [0, path_seconds],
+                 "distance_strength": 1000.0, "remaining_strength": 1000.0, "tolerance": 0.1},
+                {"type": "frame", "actor": "hamster", "tag": "standing", "window": [path_seconds, end],
+                 "strength": 5.0}]}
+
+
+def scene_e(seconds=4.0, offset=(0.0, 0.4)):
+    """(e) A second actor keeps a formation offset to the first, which walks a path."""
+    pts = [[0.0, 0.0], [0.5, 0.1], [0.9, 0.4]]
+    return {"time_unit": "seconds",
+            "actors": [{"name": "leader", "start": pts[0], "length": seconds},
+                       {"name": "follower", "start": [pts[0][0] + offset[0], pts[0][1] + offset[1]],
+                        "length": seconds}],
+            "constraints": [
+                {"type": "path", "actor": "leader", "points": pts, "distance_strength": 1000.0,
+                 "remaining_strength": 1000.0},
+                {"type": "location", "actor": "follower", "relative_to": "leader", "offset": list(offset),
+                 "strength": 2000.0, "tolerance": 0.1 * float(np.hypot(*offset))}]}
+
+
+def scene_f(side=8, spacing=0.5, frames=100, d_min=0.2):
+    """(f) ``side * side`` actors assembling on a grid: fixed end positions, a minimum
+    length, pairwise anti-collision, and a preference for fast sprites."""
+    actors, cons = [], []
+    for r in range(side):
+        for c in range(side):
+            name = f"fly{r}_{c}"
+            end = [(c - (side - 1) / 2) * spacing, (r - (side - 1) / 2) * spacing]
+            actors.append({"name": name, "end": end, "end_frame": frames + 20, "length": frames,
+                           "min_length": frames // 2, "max_length": frames + 20})
+            cons.append({"type": "length", "actor": name, "min_length": frames, "strength": 2.0})
+            cons.append({"type": "speed", "actor": name, "strength": 0.05})
+    cons.append({"type": "collision", "group": "all", "d_min": d_min, "strength": 100.0})
+    return {"actors": actors, "constraints": cons}
+
+
+def solve_scene(spec_dict, library, seed=0, **optimizer):
+    """Parse a scene spec against one library and solve it; returns (result, solution dict)."""
+    from core.solution import solution_dict, solve_animation
+    from core.spec import parse_spec
+
+    d = dict(spec_dict)
+    d["optimizer"] = dict(d.get("optimizer", {}), **{k: v for k, v in optimizer.items() if k != "method"})
+    spec = parse_spec(d, fps=library.fps, library_count=1, library_tags=[set(library.tags)], seed=seed)
+    result = solve_animation(spec, [library], method=optimizer.get("method"))
+    return result, solution_dict(result)

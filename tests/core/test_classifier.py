@@ -44,7 +44,8 @@ def test_cross_validation():
     rng = np.random.default_rng(0)
     noise = cross_validate(rng.random((400, 3)), rng.random(400) < 0.5, seed=1)
     assert 0.3 < noise < 0.7
-    assert cross_validate(x[:6], y[:6]) is None
+    assert cross_validate(x[:6], y[:6]) is None  # one class only
+    assert cross_validate(np.r_[x[:3], x[-3:]], np.r_[y[:3], y[-3:]]) is not None  # 3 folds
 
 
 def test_stage_json_round_trip_and_thresholds():

@@ -444,6 +444,15 @@ def test_cli_transitions(tmp_path, capsys):
     assert main(["transitions", dest, "--quiet", "--json"]) == 0
     stats = json.loads(capsys.readouterr().out)
     assert stats["classifier"]["training"]["source"] == "labels"
+    # too few saved labels (a labelling session just begun): a note, not a failure
+    with open(os.path.join(dest, "labels.csv"), "w") as fh:
+        fh.write("i,j,acceptable\n0,10,1\n")
+    assert main(["transitions", dest, "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "note:" in out and "2 of each needed" in out and "learned from the footage" in out
+    # ... but asked for by name they must do
+    assert main(["transitions", dest, "--quiet", "--labels", os.path.join(dest, "labels.csv")]) == 1
+    assert "need at least 2 acceptable" in capsys.readouterr().err
 
 
 def test_cli_bad_input_is_one_line_and_exit_1(tmp_path, capsys):

@@ -1,0 +1,172 @@
+"""Find Transitions: which frame of the active library may follow which.
+
+The work (:func:`core.transitions.find_transitions`) runs in a worker thread
+(see ``_job``); afterwards the picture of the transition structure is loaded
+as an image and shown in an open Image Editor. The counts, and the state of a
+labelling session (``label_transitions``), live on
+``WindowManager.video_sprites_transitions`` (transient, not saved).
+"""
+
+import os
+
+import bpy
+from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
+
+from ..core.errors import VideoSpritesError
+from ..core.transitions import STRUCTURE_PNG, find_transitions, labels_path
+from ._job import BackgroundJob
+
+STRUCTURE_IMAGE = "VS Transitions"
+
+
+class VSPRITES_PG_transitions(bpy.types.PropertyGroup):
+    """Last Find Transitions result and the labelling session, for the sidebar."""
+
+    library_path: StringProperty(name="Library")
+    transitions: IntProperty(name="Transitions", default=-1)
+    natural: IntProperty(name="Natural Successors")
+    mean_per_frame: FloatProperty(name="Mean per Frame")
+    frames_with_none: IntProperty(name="Frames with None")
+    stage1_rejection: FloatProperty(name="Stage-1 Rejection", subtype="FACTOR")
+    image_name: StringProperty(name="Structure Image")
+    # labelling session (operators/label_transitions.py)
+    label_library: StringProperty(name="Labelling")
+    label_a: IntProperty(default=-1)
+    label_b: IntProperty(default=-1)
+    label_margin: FloatProperty()
+    label_accepted: IntProperty()
+    label_rejected: IntProperty()
+    label_cv: FloatProperty(default=-1.0)
+    label_message: StringProperty()
+
+
+def active_library(context):
+    """``(item, absolute path)`` of the scene's active library; raises VideoSpritesError."""
+    settings = context.scene.video_sprites
+    if not 0 <= settings.active_library < len(settings.libraries):
+        raise VideoSpritesError("no sprite library is active; import footage first")
+    item = settings.libraries[settings.active_library]
+    path = bpy.path.abspath(item.path)
+    if not path:
+        raise VideoSpritesError(f"sprite library {item.name!r} has no folder set")
+    return item, os.path.normpath(path)
+
+
+def show_image(context, image):
+    """Show ``image`` in the first open Image Editor, if there is one."""
+    screen = getattr(context, "screen", None)
+    for area in screen.areas if screen else ():
+        if area.type == "IMAGE_EDITOR":
+            area.spaces.active.image = image
+            area.tag_redraw()
+            return True
+    return False
+
+
+def load_structure_image(library_path):
+    """Load (or reload) ``LIBRARY/transitions/structure.png`` as ``bpy.data.images``."""
+    path = os.path.join(library_path, "transitions", STRUCTURE_PNG)
+    name = f"{STRUCTURE_IMAGE} {os.path.basename(library_path)}"
+    image = bpy.data.images.get(name)
+    if image is not None and os.path.normpath(bpy.path.abspath(image.filepath)) == os.path.normpath(path):
+        image.reload()
+    else:
+        if image is not None:
+            bpy.data.images.remove(image)
+        image = bpy.data.images.load(path, check_existing=False)
+        image.name = name
+    return image
+
+
+def _poll(cls, context):
+    if context.window_manager.video_sprites_job.running:
+        cls.poll_message_set("Another Video Sprites job is running")
+        return False
+    settings = context.scene.video_sprites
+    if not 0 <= settings.active_library < len(settings.libraries):
+        cls.poll_message_set("No sprite library is active; import footage first")
+        return False
+    return True
+
+
+class VIDEO_SPRITES_OT_find_transitions(BackgroundJob, bpy.types.Operator):
+    """Find which frames of the active sprite library may follow which (two-stage classifier)"""
+
+    bl_idname = "video_sprites.find_transitions"
+    bl_label = "Find Transitions"
+    bl_options = {"REGISTER"}
+    job_label = "Find Transitions"
+
+    strictness: FloatProperty(name="Strictness", default=1.0, min=0.01, soft_min=0.25, soft_max=8.0,
+                              description="Higher keeps fewer, smoother transitions; 1 is the learned boundary")
+    use_labels: BoolProperty(name="Use Labels", default=True,
+                             description="Train on the library's labels.csv when it exists")
+    seed: IntProperty(name="Seed", default=0, min=0)
+
+    @classmethod
+    def poll(cls, context):
+        return _poll(cls, context)
+
+    def prepare(self, context):
+        _, path = active_library(context)
+        labels = labels_path(path) if self.use_labels and os.path.isfile(labels_path(path)) else None
+        strictness, seed = float(self.strictness), int(self.seed)
+
+        def work(progress, cancel):
+            return find_transitions(path, labels=labels, strictness=strictness, seed=seed,
+                                    labels_optional=True, progress=progress, cancel=cancel)
+
+        return work
+
+    def finish(self, context, result):
+        _, path = active_library(context)
+        state = context.window_manager.video_sprites_transitions
+        s = result.stats
+        state.library_path = path
+        state.transitions = s["transitions"]
+        state.natural = s["natural"]
+        state.mean_per_frame = s["mean_per_frame"]
+        state.frames_with_none = s["frames_with_none"]
+        state.stage1_rejection = s["stage1_rejection_ratio"]
+        image = load_structure_image(path)
+        state.image_name = image.name
+        show_image(context, image)
+        if result.info["params"]["labels_ignored"]:
+            self.report({"WARNING"}, result.info["params"]["labels_ignored"])
+        self.report({"INFO"}, f"{s['transitions']} transitions ({s['mean_per_frame']:.1f} per frame, "
+                              f"{s['frames_with_none']} frames with none); picture: image {image.name!r}")
+        return {"FINISHED"}
+
+
+class VIDEO_SPRITES_OT_show_transitions(bpy.types.Operator):
+    """Show the picture of the active library's transitions in an Image Editor"""
+
+    bl_idname = "video_sprites.show_transitions"
+    bl_label = "Show Transitions"
+    bl_options = {"REGISTER"}
+
+    def execute(self, context):
+        try:
+            _, path = active_library(context)
+        except VideoSpritesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        if not os.path.isfile(os.path.join(path, "transitions", STRUCTURE_PNG)):
+            self.report({"ERROR"}, f"{path} has no transitions yet; run Find Transitions first")
+            return {"CANCELLED"}
+        image = load_structure_image(path)
+        context.window_manager.video_sprites_transitions.image_name = image.name
+        if not show_image(context, image):
+            self.report({"INFO"}, f"open an Image Editor and pick the image {image.name!r}")
+        return {"FINISHED"}
+
+
+classes = (VSPRITES_PG_transitions, VIDEO_SPRITES_OT_find_transitions, VIDEO_SPRITES_OT_show_transitions)
+
+
+def register_extra():
+    bpy.types.WindowManager.video_sprites_transitions = bpy.props.PointerProperty(type=VSPRITES_PG_transitions)
+
+
+def unregister_extra():
+    del bpy.types.WindowManager.video_sprites_transitions

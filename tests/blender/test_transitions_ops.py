@@ -1,0 +1,159 @@
+"""Find Transitions and Label Transitions through their operators, on a tiny library."""
+
+import importlib
+import json
+import os
+
+import numpy as np
+import pytest
+
+import bpy
+
+
+def core(addon, name):
+    return importlib.import_module(f"{addon.__name__}.core.{name}")
+
+
+def write_library(addon, dest, n=30):
+    """A blob whose shape cycles with period 10, with its mirrors."""
+    import cv2
+    writer = core(addon, "library_writer")
+    rng = np.random.default_rng(0)
+    raster = {"width": 32, "height": 32, "metres_per_pixel": 0.01, "ground_row": 30}
+    with writer.LibraryWriter(str(dest), raster, 30.0, {"path": "tiny"}, {}) as w:
+        for t in range(n):
+            img = np.zeros((32, 32, 4), np.uint8)
+            ph = 2 * np.pi * t / 10
+            cv2.ellipse(img, (16, 18), (int(6 + 4 * np.cos(ph)), int(6 + 4 * np.sin(ph) ** 2)), 0, 0, 360,
+                        (200, 120, 60, 255), -1)
+            img[..., :3] = np.clip(img[..., :3] + rng.normal(0, 1, (32, 32, 3)), 0, 255).astype(np.uint8)
+            w.add(img, np.zeros((32, 32), np.uint8), (0.01 * t, 0.0), (0.1, 0.1), t)
+        w.finish(mirror=True)
+    return str(dest)
+
+
+@pytest.fixture
+def library(addon, tmp_path):
+    path = write_library(addon, tmp_path / "tiny.sprites")
+    libs = bpy.context.scene.video_sprites.libraries
+    item = libs.add()
+    item.name, item.path, item.count = "tiny.sprites", path, 60
+    bpy.context.scene.video_sprites.active_library = 0
+    return path
+
+
+def test_find_transitions_writes_them_and_loads_the_picture(addon, library):
+    assert bpy.ops.video_sprites.find_transitions(strictness=1.0) == {"FINISHED"}
+    lib = core(addon, "library").load_library(library)
+    costs, info = core(addon, "transition_store").load_transitions(lib)
+    state = bpy.context.window_manager.video_sprites_transitions
+    assert state.library_path == os.path.normpath(library)
+    assert state.transitions == info["stats"]["transitions"] > 0
+    assert state.natural == info["stats"]["natural"] == 58
+    image = bpy.data.images[state.image_name]
+    png = os.path.join(library, "transitions", "structure.png")
+    assert os.path.normpath(bpy.path.abspath(image.filepath)) == os.path.normpath(png)
+    assert image.size[0] == 512 and image.has_data
+    # running again reloads the same image instead of adding another
+    assert bpy.ops.video_sprites.find_transitions(strictness=2.0) == {"FINISHED"}
+    assert len([im for im in bpy.data.images if im.name.startswith("VS Transitions")]) == 1
+    assert bpy.ops.video_sprites.show_transitions() == {"FINISHED"}
+
+
+def test_find_transitions_without_any_reports_and_keeps_the_old_ones(addon, library):
+    assert bpy.ops.video_sprites.find_transitions() == {"FINISHED"}
+    jpath = os.path.join(library, "transitions", "transitions.json")
+    before = open(jpath, "rb").read()
+    with pytest.raises(RuntimeError, match="no transitions: lower strictness or add footage"):
+        bpy.ops.video_sprites.find_transitions(strictness=1e6)
+    assert open(jpath, "rb").read() == before
+
+
+def test_find_transitions_on_a_missing_library(addon, library, tmp_path):
+    bpy.context.scene.video_sprites.libraries[0].path = str(tmp_path / "gone")
+    with pytest.raises(RuntimeError, match="no such folder"):
+        bpy.ops.video_sprites.find_transitions()
+
+
+def test_find_transitions_needs_an_active_library(addon):
+    assert not bpy.ops.video_sprites.find_transitions.poll()
+    assert not bpy.ops.video_sprites.label_transitions.poll()
+
+
+def test_label_transitions_accept_reject_retrain(addon, library):
+    assert bpy.ops.video_sprites.label_transitions() == {"FINISHED"}
+    state = bpy.context.window_manager.video_sprites_transitions
+    a, b = state.label_a, state.label_b
+    assert 0 <= a < 60 and 0 <= b < 60 and a != b
+    image = bpy.data.images["VS Transition Pair"]
+    assert tuple(image.size) == (4 * 32 + 6, 32)
+    # the strip holds the sprites a, a+1 | b, b+1, drawn bottom row first
+    strip = core(addon, "labelling").cut_strip(core(addon, "library").load_library(library), a, b)
+    pixels = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(pixels)
+    got = pixels.reshape(32, 4 * 32 + 6, 4)[::-1]
+    np.testing.assert_allclose(got, strip / 255.0, atol=1 / 255)
+
+    labels_csv = os.path.join(library, "labels.csv")
+    verdicts = []
+    for k in range(6):
+        verdicts.append((state.label_a, state.label_b, k % 2 == 0))
+        assert bpy.ops.video_sprites.label_pair(action="ACCEPT" if k % 2 == 0 else "REJECT") == {"FINISHED"}
+    rows = open(labels_csv).read().split()
+    assert rows[0] == "i,j,acceptable" and len(rows) == 7
+    saved = {tuple(int(v) for v in r.split(",")) for r in rows[1:]}
+    assert saved == {(i, j, int(ok)) for i, j, ok in verdicts}
+    assert (state.label_accepted, state.label_rejected) == (3, 3)
+    before = (state.label_a, state.label_b)
+    assert bpy.ops.video_sprites.label_pair(action="SKIP") == {"FINISHED"}
+    assert (state.label_a, state.label_b) != before
+    assert len(open(labels_csv).read().split()) == 7
+
+    assert bpy.ops.video_sprites.retrain_transitions() == {"FINISHED"}
+    assert 0 <= state.label_cv <= 1
+    # Find Transitions now trains on the saved labels
+    assert bpy.ops.video_sprites.find_transitions() == {"FINISHED"}
+    info = json.load(open(os.path.join(library, "transitions", "transitions.json")))
+    assert info["classifier"]["training"]["source"] == "labels"
+    assert info["params"]["labels"] == labels_csv
+    assert bpy.ops.video_sprites.end_labelling() == {"FINISHED"}
+    with pytest.raises(RuntimeError, match="no labelling session"):
+        bpy.ops.video_sprites.label_pair(action="ACCEPT")
+
+
+class _Layout:
+    """Records what a panel draws (there is no UI region in background mode)."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def label(self, text="", icon="NONE"):
+        self.log.append(("label", text))
+
+    def operator(self, idname, text="", icon="NONE"):
+        self.log.append(("operator", idname))
+        return type("Props", (), {})()
+
+    def column(self, align=False):
+        return self
+
+    def row(self, align=False):
+        return self
+
+    def box(self):
+        return self
+
+
+def test_transitions_panel_shows_counts_and_the_pair(addon, library):
+    panel_mod = importlib.import_module(addon.__name__ + ".panels.transitions_panel")
+    assert bpy.ops.video_sprites.find_transitions() == {"FINISHED"}
+    assert bpy.ops.video_sprites.label_transitions() == {"FINISHED"}
+    log = []
+    fake = type("Panel", (), {"layout": _Layout(log)})()
+    panel_mod.VSPRITES_PT_transitions.draw(fake, bpy.context)
+    state = bpy.context.window_manager.video_sprites_transitions
+    texts = [t for kind, t in log if kind == "label"]
+    assert f"Transitions kept: {state.transitions}" in texts
+    assert any(t.startswith(f"Pair {state.label_a} / {state.label_b}") for t in texts)
+    ops = [t for kind, t in log if kind == "operator"]
+    assert ops.count("video_sprites.label_pair") == 3 and "video_sprites.retrain_transitions" in ops
