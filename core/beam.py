@@ -24,6 +24,14 @@ from .progress import check_cancel, report
 __all__ = ["beam_search", "beam_search_all"]
 
 
+def _pred(succ):
+    succ = np.asarray(succ, np.int64)
+    pred = np.full(len(succ), -1, np.int64)
+    has = succ >= 0
+    pred[succ[has]] = np.nonzero(has)[0]
+    return pred
+
+
 def _extend(csr, beams, at_end):
     ends = beams[:, -1] if at_end else beams[:, 0]
     starts, stops = csr.indptr[ends], csr.indptr[ends + 1]
@@ -70,12 +78,20 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None):
     if pinned is not None:
         beams = np.array([[pinned]], np.int64)
     else:
-        singles = np.arange(m.count, dtype=np.int64)[:, None]
-        b = Batch(m, singles, np.ones(m.count, np.int64))
+        # Rank starting sprites by a short natural continuation: a single sprite says
+        # little (a still one always looks best), a few steps of its run say where it goes.
+        k = int(min(15, spec.min_length))
+        nxt = np.asarray(m.library.successor if forward else _pred(m.library.successor), np.int64)
+        chain = [np.arange(m.count, dtype=np.int64)]
+        for _ in range(k - 1):
+            step = nxt[chain[-1]]
+            chain.append(np.where(step >= 0, step, chain[-1]))
+        rows = np.stack(chain if forward else chain[::-1], axis=1)
+        b = Batch(m, rows, np.full(m.count, k, np.int64))
         b.partial = True
         cost = model.actor_costs(a, b)
         order = np.lexsort((rng.random(m.count), cost))
-        beams = singles[order[:width]]
+        beams = np.arange(m.count, dtype=np.int64)[order[:width], None]
     best, best_cost = None, np.inf
     lo, hi = spec.min_length, spec.max_length
     for n in range(2, hi + 1):

@@ -435,9 +435,8 @@ class PathTerm(_Term):
         v = batch.v
         moving = np.hypot(v[..., 0], v[..., 1]) > _STILL
         da = np.abs(wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - self.ang[seg]))
-        # A still sprite has no direction; it counts as going across the path
-        # (pi / 2), so that standing is not a free way out of walking the path.
-        ang = np.where(act, np.where(moving, da, 0.5 * np.pi), 0.0)
+        # A still sprite has no direction of motion, so no angle cost.
+        ang = np.where(act & moving, da, 0.0)
         rel = p - self.a[seg]
         off = np.einsum("ijk,ijk->ij", rel, self.perp[seg])
         # Past the end of the last segment the path is over: going on along its

@@ -176,8 +176,11 @@ def make_motion_library(dest, n_sprites=3000, fps=30.0, seed=0, tagged_runs=0.08
         # Mirroring across the image horizontal flips the heading's x component.
         feat = _features(np.concatenate([heading, np.pi - heading]), np.concatenate([speed, speed]),
                          np.concatenate([phase, phase]))
-        costs = _transition_costs(feat, lib.successor.astype(np.int64))
-        save_transitions(dest, costs, {"generator": "synthetic motion library", "radius": 1.0})
+        # A smaller library gets a wider radius, so that each sprite still has about
+        # as many transitions as in a 30,000-sprite one.
+        radius = float(min(2.0, (30000.0 / max(n_sprites, 1)) ** (1.0 / 3.0)))
+        costs = _transition_costs(feat, lib.successor.astype(np.int64), radius=radius)
+        save_transitions(dest, costs, {"generator": "synthetic motion library", "radius": radius})
     return lib
 
 
@@ -239,9 +242,9 @@ def scene_d(path_seconds=4.0, stand_seconds=2.0):
 
 def scene_e(seconds=4.0, offset=(0.0, 0.4)):
     """(e) A second actor keeps a formation offset to the first, which walks a path."""
-    pts = [[0.0, 0.0], [0.5, 0.1], [0.9, 0.4]]
+    pts = [[0.0, 0.0], [0.7, 0.15], [1.2, 0.6]]
     return {"time_unit": "seconds",
-            "actors": [{"name": "leader", "start": pts[0], "length": seconds},
+            "actors": [{"name": "leader", "start": pts[0], "length": seconds, "min_length": seconds / 2},
                        {"name": "follower", "start": [pts[0][0] + offset[0], pts[0][1] + offset[1]],
                         "length": seconds}],
             "constraints": [

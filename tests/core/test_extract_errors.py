@@ -127,3 +127,17 @@ def test_cli_extract_and_no_overwrite(tmp_path):
     r = run_cli("extract", clip, "-o", tmp_path / "dot.sprites", "-q")
     assert r.returncode == 1 and "already exists" in r.stderr and "--overwrite" in r.stderr
     assert sorted(os.listdir(tmp_path / "dot.sprites")) == before
+
+
+def test_printf_pattern_and_folder_read_the_same_frames(tmp_path):
+    frames = green(12)
+    shots = tmp_path / "shots"
+    shots.mkdir()
+    for k, f in enumerate(frames):
+        cv2.circle(f, (50 + 3 * k, 60), 10, (30, 30, 200), -1)
+        cv2.imwrite(str(shots / f"f_{k:03d}.png"), f)
+    a = extract(str(shots / "f_%03d.png"), str(tmp_path / "a"))
+    b = extract(str(shots), str(tmp_path / "b"))
+    assert a.kept == b.kept == [12]
+    from core.library import load_library
+    np.testing.assert_array_equal(load_library(tmp_path / "a").rgba, load_library(tmp_path / "b").rgba)
