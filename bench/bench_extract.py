@@ -13,7 +13,6 @@ Target on the 2-core development machine: at least 60 frames/s at 640x480.
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile

@@ -15,7 +15,6 @@ import queue
 import threading
 import traceback
 
-import bpy
 
 from ..core.errors import Cancelled, VideoSpritesError
 

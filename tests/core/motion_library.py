@@ -209,7 +209,8 @@ def scene_b(seconds=5.0, corner=(1.1, 1.1)):
     return {"time_unit": "seconds",
             "actors": [{"name": "hamster", "start": [0.0, 0.0], "length": seconds}],
             "constraints": [
-                {"type": "location", "actor": "hamster", "target": [0.0, 0.0], "window": [0, 4], "strength": 0.5},
+                {"type": "location", "actor": "hamster", "target": [0.0, 0.0], "window": [0, 4], "strength": 0.5,
+                 "tolerance": 1.0},
                 {"type": "location", "actor": "hamster", "target": list(corner), "window": [4, seconds],
                  "strength": 50.0, "tolerance": 0.2}]}
 

@@ -43,6 +43,17 @@ def test_bad_synth_argument_is_one_line_and_nonzero():
     assert line.startswith("video_sprites synth: error:")
 
 
+@pytest.mark.parametrize("name", sorted(cli.COMMANDS))
+def test_every_subcommand_rejects_bad_arguments_in_one_line(name):
+    for args in (["--no-such-option"], []):
+        proc = _cli(name, *args)
+        assert proc.returncode == 2, (name, args, proc.stderr)
+        (line,) = proc.stderr.splitlines()
+        assert line.startswith(f"video_sprites {name}: error:"), line
+    proc = _cli(name, "--help")
+    assert proc.returncode == 0 and proc.stdout.startswith(f"usage: video_sprites {name}")
+
+
 # -- the dispatcher itself, with a small command module ---------------------
 
 def _command_module(run):

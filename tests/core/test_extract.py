@@ -1,6 +1,5 @@
 """Extraction on synthetic footage with ground truth (paper Sections 2, 2.1)."""
 
-import json
 import os
 
 import numpy as np
@@ -13,7 +12,7 @@ from core.extract import ExtractOptions, extract
 from core.keying import apply_key, fit_key
 from core.library import load_library
 from core.subjects import find_subjects, subject_alpha
-from core.synth import load_truth, synthesize
+from core.synth import synthesize
 
 
 @pytest.fixture(scope="module")
@@ -176,10 +175,12 @@ def test_border_frames_dropped_and_counted(green_library):
     assert lib.manifest["extraction"]["dropped"] == dropped
 
 
-def test_library_contents(green_library):
+def test_library_contents(green_library, green_clip):
+    from core.library import file_sha256
+
     lib, result, truth = green_library
     assert lib.rgba.shape[1:] == (lib.raster["height"], lib.raster["width"], 4)
-    assert lib.source["sha256"] if hasattr(lib, "source") else lib.manifest["source"]["sha256"]
+    assert lib.manifest["source"]["sha256"] == file_sha256(str(green_clip[0]))
     assert lib.manifest["params"]["key_chosen"] == "chroma"
     # natural successors link consecutive source frames only
     s = lib.successor
