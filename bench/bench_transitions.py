@@ -139,7 +139,7 @@ def main():
         small = os.path.join(root, "small")
         write_library(small, args.small_n // 2, seed=2)
         lib = load_library(small)
-        feats = compute_features(lib)
+        feats = compute_features(lib, align="vertical")  # as find_transitions does
         clf = train_default(feats, np.asarray(lib.successor), seed=0)
         t0 = time.perf_counter()
         a, b, _ = stage1_candidates(feats, clf.stage1)

@@ -24,7 +24,6 @@ import numpy as np
 
 from .errors import VideoSpritesError
 from .motion import held_index, padded_mask, positions, step_frames
-from .shortest_paths import TransitionGraph
 from .spec import CollisionSpec, FrameSpec, LengthSpec, LocationSpec, PathSpec, SpeedSpec
 
 __all__ = ["Batch", "World", "ActorModel", "CostModel", "polyline_distance", "wrap_angle"]

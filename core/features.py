@@ -203,9 +203,12 @@ def compute_features(library, small=16, velocity_window=5, align=True, block=256
     velocity_window : int
         Frames over which the velocity feature is averaged (see
         :func:`smoothed_velocity`).
-    align : bool
-        Centre each sprite's alpha centroid before shrinking it to the
+    align : bool or "vertical"
+        True: centre each sprite's alpha centroid before shrinking it to the
         stage-2 raster, so that pixel differences compare shapes, not places.
+        ``"vertical"``: move it only up or down to the centre row; sideways the
+        sprite stays where its ground point put it (where the body sits over
+        the feet is part of the pose). False: no shift.
     block : int
         Sprites read at a time.
     progress, cancel : callable, optional
@@ -220,6 +223,8 @@ def compute_features(library, small=16, velocity_window=5, align=True, block=256
     VideoSpritesError
         When the library holds no sprites.
     """
+    if align not in (True, False, "vertical"):
+        raise ValueError(f"align must be True, False or 'vertical', got {align!r}")
     n = len(library)
     if n == 0:
         raise VideoSpritesError(f"sprite library {library.path} holds no sprites")
@@ -250,8 +255,10 @@ def compute_features(library, small=16, velocity_window=5, align=True, block=256
             if align and m["m00"] > 0:
                 # The extracted ground point jitters with the legs by a pixel or
                 # two; compare shapes with their alpha centroids aligned (the
-                # sub-pixel shift is applied on the small raster).
-                dx = (w / 2 - m["m10"] / m["m00"]) * fx
+                # sub-pixel shift is applied on the small raster). Sideways,
+                # the centroid's offset from the feet changes with the gait
+                # phase, so "vertical" keeps it.
+                dx = (w / 2 - m["m10"] / m["m00"]) * fx if align is True else 0.0
                 dy = (h / 2 - m["m01"] / m["m00"]) * fy
                 tiny = cv2.warpAffine(tiny, np.float32([[1, 0, dx], [0, 1, dy]]), (sw, sh),
                                       flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)

@@ -33,7 +33,8 @@ from .errors import VideoSpritesError
 from .progress import check_cancel, report
 from .shortest_paths import PathSets
 
-__all__ = ["ApproxPaths", "OptimizeResult", "optimize", "random_sequence", "assemble_rows", "fit_lengths"]
+__all__ = ["ApproxPaths", "OptimizeResult", "optimize", "random_sequence", "assemble_rows", "fit_lengths",
+           "candidates", "part_batch"]
 
 
 @dataclass

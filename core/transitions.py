@@ -300,8 +300,8 @@ def _open(library):
 
 
 def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max_candidates=200,
-                     n_train=5000, stage1_recall=0.99, write=True, labels_optional=False, progress=None,
-                     cancel=None):
+                     n_train=5000, stage1_recall=0.99, write=True, labels_optional=False, align="vertical",
+                     progress=None, cancel=None):
     """Find the transitions of a library and (by default) save them into it.
 
     Parameters
@@ -330,6 +330,15 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
         When the labels hold fewer than 2 pairs of either answer, learn from
         the footage instead of failing (for labels found beside the library
         rather than asked for).
+    align : bool or "vertical"
+        How sprites are aligned on the stage-2 raster (see
+        :func:`core.features.compute_features`). ``"vertical"`` by default:
+        the library's billboards already stand on their ground point, and
+        where the body sits over the feet is part of the pose. On synthetic
+        footage with gait-phase truth, full centroid alignment found 0.48 of
+        the near-perfect cuts where vertical alignment finds 0.59 (seed 1, at
+        the same precision); without any alignment, silhouette twins of the
+        walk cycle pass at higher strictness.
     progress, cancel : callable, optional
         See :mod:`core.progress`.
 
@@ -370,7 +379,7 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
         return None if progress is None else (lambda f, m="": progress(lo + (hi - lo) * f, m))
 
     t = time.perf_counter()
-    feats = compute_features(lib, small=small, progress=stage(0.0, 0.3), cancel=cancel)
+    feats = compute_features(lib, small=small, align=align, progress=stage(0.0, 0.3), cancel=cancel)
     seconds["features"] = time.perf_counter() - t
     check_cancel(cancel)
     t = time.perf_counter()
@@ -400,6 +409,7 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
     stats["seconds"] = {k: round(v, 4) for k, v in seconds.items()}
     info = {"classifier": clf.to_json(), "stats": stats,
             "params": {"strictness": float(strictness), "seed": int(seed), "small_raster": list(feats.small_shape),
+                       "align": align,
                        "max_candidates": int(max_candidates), "n_train": int(n_train),
                        "stage1_recall": float(stage1_recall), "labels": label_source,
                        "labels_ignored": labels_ignored,

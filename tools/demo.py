@@ -36,6 +36,7 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(REPO, "out", "demo"))
     ap.add_argument("--frames", type=int, default=900, help="frames of synthetic footage (default 900)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--time-limit", type=float, default=30.0, help="seconds for the solver (default 30)")
     args = ap.parse_args(argv)
     cli, commands = _cli()
     out = os.path.abspath(args.out)
@@ -70,7 +71,8 @@ def main(argv=None):
         with open(spec, "w", encoding="utf-8") as fh:
             json.dump(_circle_spec(library, truth), fh, indent=2)
         solution = os.path.join(out, "solution.json")
-        step("optimization", ["solve", library, "--spec", spec, "-o", solution, "--seed", str(args.seed)])
+        step("optimization", ["solve", library, "--spec", spec, "-o", solution, "--seed", str(args.seed),
+                              "--time-limit", str(args.time_limit)])
         produced += [spec, solution]
     print("\nDemo finished. Produced:")
     for p in produced:
@@ -78,15 +80,14 @@ def main(argv=None):
 
 
 def _circle_spec(library, truth):
-    """A walk around a circle (the paper's Figure 7a) in the synthetic scene."""
+    """A walk once around a circle (the paper's Figure 7a) in the synthetic scene."""
     import math
-    c = [0.0, 1.2]
-    r = 0.6
-    pts = [[c[0] + r * math.cos(a), c[1] + r * math.sin(a)] for a in
-           (2 * math.pi * k / 24 - math.pi / 2 for k in range(25))]
-    return {"fps": truth["fps"], "actors": [{
-        "name": "creature", "library": 0, "length": 240, "start": {"position": pts[0]},
-        "constraints": [{"type": "path", "points": pts}]}]}
+    c, r = [0.0, 1.0], 0.5
+    pts = [[round(c[0] + r * math.cos(a), 4), round(c[1] + r * math.sin(a), 4)]
+           for a in (2 * math.pi * k / 24 - math.pi / 2 for k in range(25))]
+    return {"actors": [{"name": "creature", "library": 0, "start": pts[0],
+                        "length": 120, "min_length": 30, "max_length": 600}],
+            "constraints": [{"type": "path", "actor": "creature", "points": pts}]}
 
 
 if __name__ == "__main__":

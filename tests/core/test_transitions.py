@@ -270,7 +270,7 @@ def test_costs_are_equation_1_of_the_stage_2_differences(tmp_path):
     lib = load_library(dest)
     res = find_transitions(lib, write=False)
     from core.features import compute_features
-    feats = compute_features(lib)
+    feats = compute_features(lib, align=res.info["params"]["align"])
     succ = np.asarray(lib.successor)
     pred = predecessors(succ)
     i, j, c = non_natural(res.costs, succ)
@@ -480,10 +480,9 @@ def test_synthetic_footage_precision_and_recall(tmp_path):
     *matching*: gait phase within 1/8 stride and heading within 20 degrees;
     *near-perfect*: phase within 0.03 stride, heading within 0.1 rad and speed
     within 0.1 m/s. Measured with the default classifier (seeds 1, 2, 3):
-    precision 0.985, 0.913, 0.998; recall of near-perfect cuts 0.44, 0.58,
-    0.62. The issue's target (precision 0.9 at recall 0.5) is met for seeds 2
-    and 3 only: frames at other depths are seen from another elevation and look
-    different at the same phase and heading.
+    precision 0.966, 0.970, 0.956; recall of near-perfect cuts 0.58, 0.65,
+    0.71 (the issue's target: precision 0.9 at recall 0.5). Seed 1 is checked
+    here.
     """
     from core.camera import Camera
     from core.extract import extract
@@ -524,7 +523,7 @@ def test_synthetic_footage_precision_and_recall(tmp_path):
     precision = (default & matching).sum() / default.sum()
     recall = (default & perfect).sum() / perfect.sum()
     assert precision >= 0.9, precision
-    assert recall >= 0.4, recall
+    assert recall >= 0.5, recall
     # a lower strictness trades precision for recall
     assert (loose & perfect).sum() / perfect.sum() > recall + 0.1
     assert (loose & matching).sum() / loose.sum() < precision
