@@ -48,7 +48,7 @@ def build_parser(commands):
     for name, mod in commands.items():
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        p.set_defaults(_run=mod.run, _parser=p)
     return parser
 
 
@@ -74,7 +74,10 @@ def main(argv=None, extra=None):
     table.update(extra or {})
     parser = build_parser({name: _load(mod) for name, mod in table.items()})
     try:
-        args = parser.parse_args(argv)
+        args, extra_args = parser.parse_known_args(argv)
+        if extra_args:
+            # argparse would blame the top-level program; name the subcommand.
+            args._parser.error(f"unrecognized arguments: {' '.join(extra_args)}")
     except SystemExit as exc:
         return int(exc.code or 0)
     try:
