@@ -152,7 +152,8 @@ class LabelSession:
         self.seed = int(seed)
         self.successor = np.asarray(self.library.successor, np.int64)
         self.predecessor = predecessors(self.successor)
-        self.features = compute_features(self.library, progress=progress, cancel=cancel)
+        # Compare sprites exactly as Find Transitions does.
+        self.features = compute_features(self.library, align="vertical", progress=progress, cancel=cancel)
         self.path = labels_path(self.library.path)
         n = len(self.library)
         self.labels = read_labels(self.path, n) if os.path.isfile(self.path) else np.zeros((0, 3), np.int64)
