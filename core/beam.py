@@ -44,7 +44,7 @@ def _extend(csr, beams, at_end):
     return np.concatenate([nxt[:, None], beams[rep]], axis=1)
 
 
-def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None):
+def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patience=None):
     """Beam search for actor ``a``, the other active actors held fixed.
 
     Parameters
@@ -60,6 +60,11 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None):
         ``time.monotonic()`` value at which to stop; the best complete sequence so
         far is returned (``None`` if there is none yet).
     cancel : callable, optional
+    patience : int, optional
+        Stop once this many steps past ``min_length`` have not improved the best
+        complete sequence (for initialization: a search up to a long
+        ``max_length`` costs time quadratic in it, and once a path is walked the
+        longer sequences only get worse).
 
     Returns
     -------
@@ -92,11 +97,13 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None):
         cost = model.actor_costs(a, b)
         order = np.lexsort((rng.random(m.count), cost))
         beams = np.arange(m.count, dtype=np.int64)[order[:width], None]
-    best, best_cost = None, np.inf
+    best, best_cost, best_n = None, np.inf, 0
     lo, hi = spec.min_length, spec.max_length
     for n in range(2, hi + 1):
         check_cancel(cancel)
         if deadline is not None and time.monotonic() >= deadline:
+            break
+        if patience is not None and best is not None and n - max(best_n, lo) > patience:
             break
         cand = _extend(csr, beams, forward)
         if len(cand) == 0:
@@ -112,7 +119,7 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None):
             full = model.actor_costs(a, fb)
             i = int(np.argmin(full))
             if full[i] < best_cost:
-                best, best_cost = top[i].copy(), float(full[i])
+                best, best_cost, best_n = top[i].copy(), float(full[i]), n
         # Keep beams that can go on, one per end sprite, so they do not all run into one dead end.
         ends = cand[order, -1 if forward else 0]
         alive = np.diff(csr.indptr)[ends] > 0
@@ -126,12 +133,13 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None):
     return best, best_cost
 
 
-def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, cancel=None):
+def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, cancel=None, patience=None):
     """Beam search for every actor in turn; with ``time_limit``, widen while time remains.
 
     With a time limit the search is repeated with widths ``width``, ``2 width``,
     ``4 width`` ... and the best total is kept, so that it can be compared with
-    the replacement optimizer at equal time.
+    the replacement optimizer at equal time. ``patience`` is passed to
+    :func:`beam_search`.
 
     Returns
     -------
@@ -151,7 +159,7 @@ def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, can
         ok = True
         for a in range(model.n_actors):
             dl = deadline if best is not None else None  # the first round always finishes
-            seq, _ = beam_search(model, a, w, rng, dl, cancel)
+            seq, _ = beam_search(model, a, w, rng, dl, cancel, patience)
             if seq is None:
                 if best is None:
                     raise VideoSpritesError(f"actor {model.models[a].spec.name!r}: beam search found no "

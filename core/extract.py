@@ -185,11 +185,10 @@ def _fit_raster(camera, samples, model, opts, min_area):
     h_above = max(heights) * 1.3
     width = max(widths) * 1.35
     if camera.model == "topdown":
-        side = max(h_above, width)
-        total_m, below, width = side, side / 2, side
+        # seen from above the subject turns in the image: a square, centred
+        total_m = width = max(h_above, width)
     else:
-        below = 0.3 * h_above
-        total_m = h_above + below
+        total_m = 1.3 * h_above  # 30% below the ground line for the shadow in front
     if opts.raster_height:
         mpp = total_m / opts.raster_height
     else:

@@ -49,6 +49,21 @@ def step_cost_for(costs):
     return float(np.median(nz) / 6.0) if nz.size else 0.0
 
 
+_MIN_RESTART_S = 1.0
+
+
+def _beam_patience(fps):
+    """Beam-search initialization stops 2 s of frames after its best complete sequence."""
+    return max(30, int(round(2.0 * fps)))
+
+
+def _better_than(on_improvement, bound):
+    """``on_improvement`` for a later run: only changes that beat the best run so far."""
+    if on_improvement is None or bound is None:
+        return on_improvement
+    return lambda a, seq, total: on_improvement(a, seq, total) if total < bound else None
+
+
 def _stage(progress, lo, hi):
     if progress is None:
         return None
@@ -119,19 +134,50 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
                                           variant=f"step_cost={alpha:.9g}")
     t_paths = time.monotonic() - t0
     paths = ApproxPaths(model, plain, n_nearest, seed=spec.seed)
-    if opt["init"] == "beam":
-        init, _, _ = beam_search_all(model, opt["init_width"], spec.seed, None, None, cancel)
-    else:
-        init = [random_sequence(m, m.spec.length, rng) for m in model.models]
-    remaining = None
-    if opt["time_limit"] is not None:
-        remaining = max(opt["time_limit"] - (time.monotonic() - t0), 0.0)
-    res = optimize(model, paths, init, patience=opt["patience"], max_iterations=opt["max_iterations"],
-                   time_limit=remaining, turn=opt["turn"], seed=spec.seed, progress=_stage(progress, 0.2, 1.0),
-                   cancel=cancel, on_improvement=on_improvement)
+    # "both": optimize from each initializer (sharing the time) and keep the better. Beam
+    # search suits paths, a random walk suits look-ahead goals it would walk past greedily.
+    kinds = ["beam", "random"] if opt["init"] == "both" else [opt["init"]]
+    best = None
+    runs = {}
+    j = 0
+    while j < len(kinds):
+        kind = kinds[j]
+        t_run = time.monotonic() - t0
+        if kind == "beam":
+            init, _, _ = beam_search_all(model, opt["init_width"], spec.seed, None, None, cancel,
+                                         patience=_beam_patience(spec.fps))
+        else:
+            init = [random_sequence(m, m.spec.length, rng) for m in model.models]
+        remaining = None
+        if opt["time_limit"] is not None:
+            now = time.monotonic() - t0
+            remaining = max(opt["time_limit"] - now, 0.0) / (len(kinds) - j)
+            # Progress follows the clock, never backwards (a run may end before its share).
+            lo = max(0.2 + 0.8 * min(now / opt["time_limit"], 1.0), hi if j else 0.2)
+            hi = max(0.2 + 0.8 * min((now + remaining) / opt["time_limit"], 1.0), lo)
+        else:
+            lo = 0.2 + 0.8 * j / len(kinds)
+            hi = lo + 0.8 / len(kinds)
+        res = optimize(model, paths, init, patience=opt["patience"], max_iterations=opt["max_iterations"],
+                       time_limit=remaining, turn=opt["turn"], seed=spec.seed,
+                       progress=_stage(progress, lo, hi), cancel=cancel,
+                       on_improvement=_better_than(on_improvement, best.total if best else None))
+        res.history = [(t + t_run, i, c) for t, i, c in res.history]
+        runs.setdefault(kind, []).append(res.total)
+        if best is None or res.total < best.total:
+            best, best_kind = res, kind
+        j += 1
+        # Time left after every run converged: restart from another random walk (hill
+        # climbing on real libraries ends in local minima that a new start often avoids).
+        if (j == len(kinds) and res.stopped == "patience" and opt["time_limit"] is not None
+                and opt["time_limit"] - (time.monotonic() - t0) > _MIN_RESTART_S):
+            kinds.append("random")
+    for a, s in enumerate(best.sequences):
+        model.set_sequence(a, s)
+    res = best
     stats.update(total=res.total, iterations=res.iterations, accepted=res.accepted, stopped=res.stopped,
                  optimize_s=res.elapsed, paths_s=t_paths, elapsed_s=time.monotonic() - t0,
-                 n_nearest=n_nearest)
+                 n_nearest=n_nearest, init=best_kind, init_totals=runs)
     report(progress, 1.0, "solved")
     return SolveResult(model, res.sequences, method, res.history, stats)
 

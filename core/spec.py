@@ -154,7 +154,7 @@ class SpeedSpec:
 
 OPTIMIZER_DEFAULTS = {
     "method": "replace",      # or "beam"
-    "init": "beam",           # or "random"
+    "init": "both",           # "beam", "random", or "both" (optimize from each, keep the better)
     "n_nearest": 200,         # N, the size of F(i) and B(i)
     "patience": 3000,         # failed tries in a row (per actor) that end the search
     "max_iterations": None,   # tries in all
@@ -464,8 +464,8 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
             if np.any(seg <= 1e-9):
                 ctx.fail(f"path segment {int(np.argmin(seg))} has zero length (repeated point)")
             cons.append(PathSpec(k, ai, arr, ctx.strength(c, "angle_strength", 1.0),
-                                 ctx.strength(c, "distance_strength", 100.0),
-                                 ctx.strength(c, "remaining_strength", 10.0), window(ctx, c, actor),
+                                 ctx.strength(c, "distance_strength", 1000.0),
+                                 ctx.strength(c, "remaining_strength", 1000.0), window(ctx, c, actor),
                                  ctx.number(c, "tolerance", 0.1, positive=True)))
         elif t == "frame":
             if ("tags" in c) == ("tag" in c):
@@ -501,7 +501,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
         if key not in opt:
             octx.fail(f"unknown option {key!r} (known: {', '.join(opt)})")
         if key in ("method", "init"):
-            allowed = ("replace", "beam") if key == "method" else ("random", "beam")
+            allowed = ("replace", "beam") if key == "method" else ("random", "beam", "both")
             if v not in allowed:
                 octx.fail(f"'{key}' must be one of {allowed}, got {v!r}")
             opt[key] = v

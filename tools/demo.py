@@ -80,15 +80,22 @@ def main(argv=None):
 
 
 def _circle_spec(library, truth):
-    """A walk once around a circle (the paper's Figure 7a) in the synthetic scene."""
+    """A walk once around a circle (the paper's Figure 7a) in the synthetic scene.
+
+    Extracted displacements jitter with the gait and the footage has few long
+    turns, so the path is held loosely (distance 300) and not walking it costs
+    much (3000 per metre left); a patience of 1000 tries leaves time in the 30 s
+    for the random-walk start and restarts (``init`` ``"both"``).
+    """
     import math
     c, r = [0.0, 1.0], 0.5
     pts = [[round(c[0] + r * math.cos(a), 4), round(c[1] + r * math.sin(a), 4)]
            for a in (2 * math.pi * k / 24 - math.pi / 2 for k in range(25))]
     return {"actors": [{"name": "creature", "library": 0, "start": pts[0],
                         "length": 120, "min_length": 30, "max_length": 600}],
-            "constraints": [{"type": "path", "actor": "creature", "points": pts}]}
-
+            "constraints": [{"type": "path", "actor": "creature", "points": pts, "angle_strength": 1.0,
+                             "distance_strength": 300.0, "remaining_strength": 3000.0}],
+            "optimizer": {"init": "both", "patience": 1000}}
 
 if __name__ == "__main__":
     main()

@@ -34,7 +34,7 @@ def _cost(sol, kind, n=0):
 
 def test_a_walks_the_circle(lib):
     spec, radius = scene_a(200, speed=0.3)
-    res, sol = solve_scene(spec, lib, patience=300)
+    res, sol = solve_scene(spec, lib, patience=300, init="beam")
     path = _cost(sol, "path")
     pts = np.asarray(spec["constraints"][0]["points"])
     d = polyline_distance(_positions(sol, 0), pts)
@@ -56,7 +56,7 @@ def test_b_replacement_beats_beam_search(lib):
 
 def test_c_crossing_actors_keep_their_distance(lib):
     spec = scene_c()
-    res, sol = solve_scene(spec, lib, patience=150)
+    res, sol = solve_scene(spec, lib, patience=150, init="beam")
     p0, p1 = _positions(sol, 0), _positions(sol, 1)
     d_min = spec["constraints"][2]["d_min"]
     assert np.linalg.norm(p0 - p1, axis=1).min() >= d_min
@@ -65,6 +65,7 @@ def test_c_crossing_actors_keep_their_distance(lib):
 
 
 def test_d_path_then_frame_constraint(lib):
+    # The default start ("both"): beam search alone stands on tagged sprites from the start.
     spec = scene_d()
     res, sol = solve_scene(spec, lib, patience=300)
     frame = _cost(sol, "frame")
@@ -79,7 +80,7 @@ def test_d_path_then_frame_constraint(lib):
 def test_e_formation_keeps_its_offset(lib):
     spec = scene_e()
     offset = np.asarray(spec["constraints"][1]["offset"])
-    res, sol = solve_scene(spec, lib, patience=200)
+    res, sol = solve_scene(spec, lib, patience=200, init="beam")
     lead, follow = _positions(sol, 0), _positions(sol, 1)
     # The leader may finish early and then holds its last position.
     lead = np.concatenate([lead, np.repeat(lead[-1:], len(follow) - len(lead), 0)])[:len(follow)]
@@ -90,7 +91,7 @@ def test_e_formation_keeps_its_offset(lib):
 
 def test_f_assembling_on_a_grid(lib):
     spec = scene_f(side=4, frames=60)
-    res, sol = solve_scene(spec, lib, patience=25)
+    res, sol = solve_scene(spec, lib, patience=25, init="beam")
     col = _cost(sol, "collision")
     assert col["measures"]["violated_pairs"] <= 2
     ends = np.array([a["end"] for a in spec["actors"]])
@@ -99,3 +100,38 @@ def test_f_assembling_on_a_grid(lib):
     assert all(a["frames"][-1]["frame"] == 80 for a in sol["actors"])
     lengths = [c for c in sol["costs"] if c["type"] == "length"]
     assert sum(c["unmet"] for c in lengths) <= 2
+
+
+@pytest.fixture(scope="module")
+def real_lib(tmp_path_factory):
+    """A small library through the real pipeline: synthetic footage, extraction, transitions."""
+    import json
+
+    from core.camera import Camera
+    from core.extract import ExtractOptions, extract
+    from core.library import load_library
+    from core.synth import synthesize
+    from core.transitions import find_transitions
+
+    d = tmp_path_factory.mktemp("real")
+    clip = str(d / "clip.mp4")
+    synthesize(clip, frames=600, seed=0, size=(320, 240))
+    with open(str(d / "clip.json"), encoding="utf-8") as fh:
+        truth = json.load(fh)
+    extract(clip, str(d / "lib"), camera=Camera.from_json(truth["camera"]), options=ExtractOptions(mirror=True))
+    find_transitions(str(d / "lib"))
+    return load_library(str(d / "lib"))
+
+
+def test_real_library_walks_a_path(real_lib):
+    # Extracted displacements jitter with the gait, and the library has few turning runs:
+    # the default strengths and initializers must still walk the path rather than stand.
+    pts = [[0.0, 0.5], [0.4, 0.5], [0.7, 0.7]]
+    spec = {"actors": [{"name": "creature", "start": pts[0], "length": 60, "min_length": 20, "max_length": 240}],
+            "constraints": [{"type": "path", "actor": "creature", "points": pts}]}
+    res, sol = solve_scene(spec, real_lib, patience=400)
+    path = _cost(sol, "path")
+    assert path["measures"]["remaining"] <= 0.1 and not path["unmet"], path
+    d = polyline_distance(_positions(sol, 0), np.asarray(pts))
+    assert d.mean() <= 0.05
+    assert sol["unmet"] == []
