@@ -65,6 +65,9 @@ class ExtractOptions:
         Frame rate override (image sequences default to 30).
     start, stop : int or None
         Use only frames ``start <= i < stop`` of the footage.
+    smooth : float
+        Standard deviation, in frames, of the smoothing of each run's ground
+        track (0: positions exactly as measured).
     """
 
     key: str = "auto"
@@ -81,6 +84,7 @@ class ExtractOptions:
     fps: float = None
     start: int = 0
     stop: int = None
+    smooth: float = 2.0
 
     def validate(self):
         if self.key not in ("auto", "chroma", "difference", "alpha"):
@@ -95,6 +99,8 @@ class ExtractOptions:
             raise VideoSpritesError("samples must be at least 5")
         if not self.scale > 0:
             raise VideoSpritesError("scale must be positive")
+        if self.smooth < 0:
+            raise VideoSpritesError("smooth must not be negative")
         if self.start < 0 or (self.stop is not None and self.stop <= self.start):
             raise VideoSpritesError(f"frame range {self.start}:{self.stop} is empty")
         if self.key_colour is not None and (len(self.key_colour) != 3 or
@@ -497,7 +503,7 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
         kept = [len(w) for w in writers]
         for k, w in enumerate(writers):
             right = camera.right_on_ground(w.grounds)
-            w.finish(mirror=opts.mirror, camera_right=right,
+            w.finish(mirror=opts.mirror, camera_right=right, smooth=opts.smooth,
                      extra_manifest={"extraction": {"frames_read": frames_read, "kept": kept[k],
                                                     "dropped": dropped[k]}})
     except BaseException as exc:

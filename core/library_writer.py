@@ -12,6 +12,7 @@ import os
 import shutil
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from .atomic import atomic_directory, atomic_write_json
 from .library import FORMAT, FORMAT_VERSION, save_tags
@@ -124,7 +125,7 @@ class LibraryWriter:
         self._frame.append(int(source_frame))
         self._breaks.append(bool(new_run))
 
-    def finish(self, mirror=False, camera_right=(1.0, 0.0), tags=None, extra_manifest=None):
+    def finish(self, mirror=False, camera_right=(1.0, 0.0), tags=None, extra_manifest=None, smooth=0.0):
         """Derive successors and displacements, mirror, and write the manifest.
 
         The library is renamed into place when the ``with`` block ends.
@@ -140,6 +141,13 @@ class LibraryWriter:
             copies get the same tags).
         extra_manifest : dict, optional
             More manifest fields (such as extraction statistics).
+        smooth : float
+            Standard deviation, in frames, of a Gaussian that smooths each run's
+            ground track before displacements are taken (0: none). The stored
+            ground positions stay as measured. Measured
+            ground points jitter by a pixel or two from frame to frame (the
+            lowest point moves from foot to foot); unsmoothed, that jitter
+            turns every walking sprite's direction by tens of degrees.
         """
         n = len(self._frame)
         frames = np.asarray(self._frame, np.int64)
@@ -150,9 +158,15 @@ class LibraryWriter:
         if n > 1:
             cont = (frames[1:] == frames[:-1] + 1) & ~brk[1:]
             succ[:-1][cont] = np.arange(1, n)[cont]
-        disp = np.zeros((n, 2))
         has = succ >= 0
-        disp[has] = ground[succ[has]] - ground[has]
+        track = ground.copy()
+        if smooth > 0 and n > 1:
+            ends = np.nonzero(~has)[0] + 1  # runs are contiguous: sprites arrive in frame order
+            for a, b in zip(np.r_[0, ends[:-1]], ends):
+                if b - a > 1:
+                    track[a:b] = gaussian_filter1d(ground[a:b], smooth, axis=0, mode="nearest")
+        disp = np.zeros((n, 2))
+        disp[has] = track[succ[has]] - track[has]
         # The last sprite of a run has no successor; it keeps its predecessor's
         # motion so that playing it does not stop the actor dead.
         pred = np.full(n, -1, np.int64)

@@ -186,8 +186,17 @@ def test_library_contents(green_library, green_clip):
     s = lib.successor
     has = s >= 0
     assert_array_equal(lib.source_frame[s[has]], lib.source_frame[has] + 1)
-    # displacement is the ground step to the successor
-    assert_allclose(lib.displacement[has], lib.ground[s[has]] - lib.ground[has], atol=1e-5)
+    # displacement is the step to the successor along the run's smoothed ground track:
+    # it adds up to the run's travel, with far less frame-to-frame jitter than the raw steps
+    raw = lib.ground[s[has]] - lib.ground[has]
+    assert_allclose(lib.displacement[has].sum(axis=0), raw.sum(axis=0), atol=0.05)
+
+    def turning(d):
+        a = np.arctan2(d[:, 1], d[:, 0])
+        return np.median(np.abs(np.angle(np.exp(1j * np.diff(a)))))
+
+    moving = np.linalg.norm(raw, axis=1) > 0.005
+    assert turning(lib.displacement[has][moving]) < 0.5 * turning(raw[moving])
     # the shadow is dark where the creature's feet meet the floor: under the ground row
     gr = lib.raster["ground_row"]
     band = np.asarray(lib.shadow[:, gr - 3:gr + 3]).astype(float)
