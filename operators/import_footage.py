@@ -80,7 +80,8 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
             # Chosen in the file browser: run again as a modal job with the
             # same settings so the UI stays live during extraction.
             self._browsing = False
-            settings = {p: getattr(self, p) for p in self.properties.keys() if p != "filter_glob"}
+            settings = {p.identifier: getattr(self, p.identifier) for p in self.properties.bl_rna.properties
+                        if p.identifier not in ("rna_type", "filter_glob")}
             return bpy.ops.video_sprites.import_footage("INVOKE_DEFAULT", **settings)
         return BackgroundJob.execute(self, context)
 
