@@ -88,7 +88,9 @@ def _circle_spec(library, truth):
     for the random-walk start and restarts (``init`` ``"both"``).
     """
     import math
-    c, r = [0.0, 1.0], 0.5
+    # 0.7 m: the synthetic creature's own runs turn no tighter than about
+    # 0.6 m, and a sprite animation can only turn as its footage does.
+    c, r = [0.0, 1.0], 0.7
     pts = [[round(c[0] + r * math.cos(a), 4), round(c[1] + r * math.sin(a), 4)]
            for a in (2 * math.pi * k / 24 - math.pi / 2 for k in range(25))]
     return {"actors": [{"name": "creature", "library": 0, "start": pts[0],
@@ -96,6 +98,7 @@ def _circle_spec(library, truth):
             "constraints": [{"type": "path", "actor": "creature", "points": pts, "angle_strength": 1.0,
                              "distance_strength": 300.0, "remaining_strength": 3000.0}],
             "optimizer": {"init": "both", "patience": 1000}}
+
 
 if __name__ == "__main__":
     main()
