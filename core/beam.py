@@ -19,17 +19,10 @@ import numpy as np
 
 from .control_costs import Batch
 from .errors import VideoSpritesError
+from .library import predecessors
 from .progress import check_cancel, report
 
 __all__ = ["beam_search", "beam_search_all"]
-
-
-def _pred(succ):
-    succ = np.asarray(succ, np.int64)
-    pred = np.full(len(succ), -1, np.int64)
-    has = succ >= 0
-    pred[succ[has]] = np.nonzero(has)[0]
-    return pred
 
 
 def _extend(csr, beams, at_end):
@@ -86,7 +79,7 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patien
         # Rank starting sprites by a short natural continuation: a single sprite says
         # little (a still one always looks best), a few steps of its run say where it goes.
         k = int(min(15, spec.min_length))
-        nxt = np.asarray(m.library.successor if forward else _pred(m.library.successor), np.int64)
+        nxt = np.asarray(m.library.successor if forward else predecessors(m.library.successor), np.int64)
         chain = [np.arange(m.count, dtype=np.int64)]
         for _ in range(k - 1):
             step = nxt[chain[-1]]

@@ -34,7 +34,8 @@ import numpy as np
 from .atomic import atomic_write_json
 from .errors import VideoSpritesError
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "ARRAYS", "Library", "load_library", "file_sha256", "save_tags"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "ARRAYS", "Library", "load_library", "file_sha256", "save_tags",
+           "predecessors"]
 
 FORMAT = "video-sprites-library"
 FORMAT_VERSION = 1
@@ -191,6 +192,15 @@ def load_library(path, mmap=True):
             if v.size and (v.min() < 0 or v.max() >= n):
                 _fail(path, f"tag {k!r} names sprites outside 0..{n - 1}")
     return Library(path, manifest, arrays, tags)
+
+
+def predecessors(successor):
+    """Natural predecessor of every sprite (-1 at the start of a run), from ``successor``."""
+    successor = np.asarray(successor, np.int64)
+    pred = np.full(len(successor), -1, np.int64)
+    has = successor >= 0
+    pred[successor[has]] = np.nonzero(has)[0]
+    return pred
 
 
 def save_tags(library_path, tags):

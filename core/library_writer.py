@@ -9,13 +9,12 @@ existing library untouched.
 """
 
 import os
-import shutil
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from .atomic import atomic_directory, atomic_write_json
-from .library import FORMAT, FORMAT_VERSION, save_tags
+from .library import FORMAT, FORMAT_VERSION, predecessors, save_tags
 from .npystream import NpyStreamWriter
 
 __all__ = ["LibraryWriter", "mirror_displacement"]
@@ -169,8 +168,7 @@ class LibraryWriter:
         disp[has] = track[succ[has]] - track[has]
         # The last sprite of a run has no successor; it keeps its predecessor's
         # motion so that playing it does not stop the actor dead.
-        pred = np.full(n, -1, np.int64)
-        pred[succ[has]] = np.nonzero(has)[0]
+        pred = predecessors(succ)
         tail = ~has & (pred >= 0)
         disp[tail] = disp[pred[tail]]
         mirrored = np.zeros(n, bool)
@@ -220,8 +218,3 @@ class LibraryWriter:
             for s in range(0, n, block):
                 writer.append(np.ascontiguousarray(mm[s:s + block, :, ::-1]))
             del mm
-
-
-def remove_library(path):
-    """Delete a library directory (used by tests and the Blender UI)."""
-    shutil.rmtree(path)

@@ -34,7 +34,7 @@ from .atomic import atomic_write_bytes
 from .classifier import read_labels, train_default, train_from_labels
 from .errors import VideoSpritesError
 from .features import compute_features
-from .library import Library, load_library
+from .library import Library, load_library, predecessors
 from .progress import check_cancel, report
 from .transition_store import save_transitions
 
@@ -49,15 +49,6 @@ NO_TRANSITIONS = "no transitions: lower strictness or add footage"
 def labels_path(library_path):
     """Where a library keeps its labelled pairs: ``LIBRARY/labels.csv``."""
     return os.path.join(os.fspath(library_path), "labels.csv")
-
-
-def predecessors(successor):
-    """Natural predecessor of every sprite (-1 at the start of a run)."""
-    successor = np.asarray(successor, np.int64)
-    pred = np.full(len(successor), -1, np.int64)
-    has = successor >= 0
-    pred[successor[has]] = np.nonzero(has)[0]
-    return pred
 
 
 class TransitionResult:

@@ -3,11 +3,15 @@
 import importlib
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
 
 import bpy
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
+from motion_library import write_tiny_library  # noqa: E402
 
 
 def core(addon, name):
@@ -15,21 +19,8 @@ def core(addon, name):
 
 
 def write_library(addon, dest, n=30):
-    """A blob whose shape cycles with period 10, with its mirrors."""
-    import cv2
-    writer = core(addon, "library_writer")
-    rng = np.random.default_rng(0)
-    raster = {"width": 32, "height": 32, "metres_per_pixel": 0.01, "ground_row": 30}
-    with writer.LibraryWriter(str(dest), raster, 30.0, {"path": "tiny"}, {}) as w:
-        for t in range(n):
-            img = np.zeros((32, 32, 4), np.uint8)
-            ph = 2 * np.pi * t / 10
-            cv2.ellipse(img, (16, 18), (int(6 + 4 * np.cos(ph)), int(6 + 4 * np.sin(ph) ** 2)), 0, 0, 360,
-                        (200, 120, 60, 255), -1)
-            img[..., :3] = np.clip(img[..., :3] + rng.normal(0, 1, (32, 32, 3)), 0, 255).astype(np.uint8)
-            w.add(img, np.zeros((32, 32), np.uint8), (0.01 * t, 0.0), (0.1, 0.1), t)
-        w.finish(mirror=True)
-    return str(dest)
+    # The library format is the add-on's own; the repo's core writes the same files.
+    return str(write_tiny_library(str(dest), n=n))
 
 
 @pytest.fixture

@@ -8,8 +8,8 @@ eq. 1 on a feature distance of (gait phase, heading, speed), found with
 :class:`scipy.spatial.cKDTree`; natural successors cost zero.
 """
 
-import os
 
+import cv2
 import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
@@ -281,3 +281,19 @@ def solve_scene(spec_dict, library, seed=0, **optimizer):
     spec = parse_spec(d, fps=library.fps, library_count=1, library_tags=[set(library.tags)], seed=seed)
     result = solve_animation(spec, [library], method=optimizer.get("method"))
     return result, solution_dict(result)
+
+
+def write_tiny_library(dest, n=40, seed=0, overwrite=False):
+    """A small procedural library: a blob whose shape cycles with period 10."""
+    rng = np.random.default_rng(seed)
+    raster = {"width": 32, "height": 32, "metres_per_pixel": 0.01, "ground_row": 30}
+    with LibraryWriter(dest, raster, 30.0, {"path": "tiny"}, {}, overwrite=overwrite) as w:
+        for t in range(n):
+            img = np.zeros((32, 32, 4), np.uint8)
+            ph = 2 * np.pi * t / 10
+            cv2.ellipse(img, (16, 18), (int(6 + 4 * np.cos(ph)), int(6 + 4 * np.sin(ph) ** 2)), 0, 0, 360,
+                        (200, 120, 60, 255), -1)
+            img[..., :3] = np.clip(img[..., :3] + rng.normal(0, 1, (32, 32, 3)), 0, 255).astype(np.uint8)
+            w.add(img, np.zeros((32, 32), np.uint8), (0.01 * t, 0.0), (0.1, 0.1), t)
+        w.finish(mirror=True)
+    return dest

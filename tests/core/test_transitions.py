@@ -13,6 +13,11 @@ from core.labelling import LabelSession, cut_strip, least_certain_pairs
 from core.library import load_library
 from core.library_writer import LibraryWriter
 from core.transition_store import load_transitions
+import sys
+
+sys.path.insert(0, os.path.dirname(__file__))
+from motion_library import write_tiny_library  # noqa: E402
+
 from core.transitions import (NO_TRANSITIONS, find_transitions, predecessors, structure_image,
                               transition_costs)
 
@@ -102,22 +107,6 @@ def walk(tmp_path_factory):
     dest = str(tmp_path_factory.mktemp("walk") / "lib")
     poses = write_walk_footage(dest)
     return dest, poses
-
-
-def write_tiny_library(dest, n=40, seed=0, overwrite=False):
-    """A small procedural library: a blob whose shape cycles with period 10."""
-    rng = np.random.default_rng(seed)
-    raster = {"width": 32, "height": 32, "metres_per_pixel": 0.01, "ground_row": 30}
-    with LibraryWriter(dest, raster, 30.0, {"path": "tiny"}, {}, overwrite=overwrite) as w:
-        for t in range(n):
-            img = np.zeros((32, 32, 4), np.uint8)
-            ph = 2 * np.pi * t / 10
-            cv2.ellipse(img, (16, 18), (int(6 + 4 * np.cos(ph)), int(6 + 4 * np.sin(ph) ** 2)), 0, 0, 360,
-                        (200, 120, 60, 255), -1)
-            img[..., :3] = np.clip(img[..., :3] + rng.normal(0, 1, (32, 32, 3)), 0, 255).astype(np.uint8)
-            w.add(img, np.zeros((32, 32), np.uint8), (0.01 * t, 0.0), (0.1, 0.1), t)
-        w.finish(mirror=True)
-    return dest
 
 
 # -- equation 1 ----------------------------------------------------------------
