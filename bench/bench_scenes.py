@@ -1,4 +1,4 @@
-"""Benchmark: the Figure 7 scenes on a synthetic 30,000-sprite motion library.
+"""Benchmark: the Figure 7 scenes on a 30,000-sprite library, procedural or extracted from synthetic footage.
 
 Prints time and costs per scene:
 
@@ -11,6 +11,7 @@ Prints time and costs per scene:
 Usage::
 
     .venv/bin/python bench/bench_scenes.py [--scenes abcdef] [--sprites 30000]
+    .venv/bin/python bench/bench_scenes.py --footage 17000 [--scenes abcdef]
 
 The library and its shortest-path cache are kept in the temp folder between runs;
 the first run also reports the time to compute the ``F``/``B`` sets.
@@ -33,6 +34,7 @@ from core.library import load_library  # noqa: E402
 from core.motion import positions  # noqa: E402
 from core.solution import solution_dict, solve_animation  # noqa: E402
 from core.spec import parse_spec  # noqa: E402
+from footage_library import footage_library, footage_scene_a  # noqa: E402
 from motion_library import (make_motion_library, scene_a, scene_b, scene_c, scene_d, scene_e,  # noqa: E402
                             scene_f)
 
@@ -67,8 +69,7 @@ def show(name, sol, wall):
               f"{'  UNMET' if c['unmet'] else ''}")
 
 
-def bench_a(lib):
-    data, radius = scene_a(300)
+def bench_a(lib, data, radius):
     pts = np.asarray(data["constraints"][0]["points"])
     spec = spec_of(data, lib, patience=600, time_limit=60.0)
     marks = {}
@@ -130,10 +131,22 @@ def main():
     ap.add_argument("--scenes", default="abcde")
     ap.add_argument("--sprites", type=int, default=30000)
     ap.add_argument("--side", type=int, default=8, help="grid side for (f)")
+    ap.add_argument("--footage", type=int, metavar="FRAMES",
+                    help="use a library extracted from FRAMES frames of synthetic footage instead of the "
+                         "procedural one (17000 frames give about 30,000 sprites; built once, kept)")
+    ap.add_argument("--library", help="use this library (with transitions and a 'standing' tag) instead")
     args = ap.parse_args()
-    lib = library(args.sprites, 0.25)
+    if args.library:
+        lib = load_library(args.library)
+    elif args.footage:
+        folder = os.path.join(tempfile.gettempdir(), "video_sprites_bench", f"footage{args.footage}_s7")
+        lib = footage_library(folder, args.footage, seed=7, log=lambda line: print("  built: " + line))
+    else:
+        lib = library(args.sprites, 0.25)
+    print(f"library: {lib.path}, {len(lib.displacement)} sprites, tags {sorted(lib.tags)}")
+    extracted = bool(args.library or args.footage)
     if "a" in args.scenes:
-        bench_a(lib)
+        bench_a(lib, *(footage_scene_a() if extracted else scene_a(300)))
     if "b" in args.scenes:
         bench_b(lib)
     if "c" in args.scenes:

@@ -18,11 +18,13 @@ Thresholds:
 
 - stage 2, with labels: ``b2 / strictness``; ``strictness`` 1 is the boundary
   learned from the labels.
-- stage 2, without labels: ``median D(k, k+1) / strictness`` over the natural
-  successor pairs: at strictness 1 a cut may be as visible as a typical step
-  from one frame to the next (then ``C <= 2 * median``); 2 keeps pairs at most
-  half as different. (The logistic boundary between successors and random
-  pairs lies about three typical steps out on real footage: too loose.)
+- stage 2, without labels: ``1.25 * median D(k, k+1) / strictness`` over the
+  natural successor pairs: at strictness 1 a cut may be a quarter more visible
+  than a typical step from one frame to the next (then ``C <= 2.5 * median``);
+  2 keeps pairs at most 0.625 typical steps different. (The logistic boundary
+  between successors and random pairs lies about three typical steps out on
+  real footage: too loose. The factor 1.25 is measured on synthetic footage,
+  see ``docs/transitions.md``.)
 - stage 1: chosen so that stage 1 passes a fraction ``stage1_recall`` (0.99)
   of the random calibration pairs (200,000) that stage 2 accepts. Stage 1
   only saves time; it should lose almost nothing that stage 2 would keep.
@@ -33,8 +35,8 @@ Training:
   :func:`read_labels`), as in the paper.
 - :func:`train_default`: no labels. Natural successors (contiguous footage
   frames, the smoother half of them) are known-good pairs; random pairs are
-  the other class. The fit gives the weights; the threshold is the median
-  difference of one frame to the next.
+  the other class. The fit gives the weights; the threshold is 1.25 times the
+  median difference of one frame to the next.
 
 Both report a stratified k-fold cross-validated accuracy.
 """
@@ -275,6 +277,10 @@ def _calibration_features(features, successor, n_pairs, seed):
     return features.pair_features(rand[:, 0], rand[:, 1])
 
 
+#: Without labels, a cut may be this many typical frame-to-frame steps visible (at strictness 1).
+REFERENCE_STEPS = 1.25
+
+
 def _build(x_train, y_train, x_calib, scale, strictness, recall, l2, info, seed, cv=True, reference=None,
            x_extra=None):
     xn = x_train / scale
@@ -282,8 +288,8 @@ def _build(x_train, y_train, x_calib, scale, strictness, recall, l2, info, seed,
     w1, b1 = fit_logistic(xn[:, :CHEAP_FEATURES], y_train, l2)
     stage2 = LinearStage(w2, scale, b2 / strictness, b2)
     if reference is not None:
-        # the typical visual difference of one frame to the next
-        stage2.threshold = float(np.median(stage2.score(reference))) / strictness
+        # relative to the typical visual difference of one frame to the next
+        stage2.threshold = REFERENCE_STEPS * float(np.median(stage2.score(reference))) / strictness
     stage1 = LinearStage(w1, scale[:CHEAP_FEATURES], b1 / strictness, b1)
     # Random pairs stage 2 accepts are the pairs the search must find; while
     # too few of them are accepted, the training pairs stand in.
@@ -319,8 +325,8 @@ def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, sta
     successor : ndarray (N,)
         Natural successors of the library.
     strictness : float
-        Higher keeps fewer pairs (stage-2 threshold: the median ``D`` of
-        natural successor pairs divided by ``strictness``).
+        Higher keeps fewer pairs (stage-2 threshold: 1.25 times the median
+        ``D`` of natural successor pairs, divided by ``strictness``).
     seed : int
         Seeds the random pairs and the cross-validation folds.
     n_pairs : int

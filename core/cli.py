@@ -23,6 +23,7 @@ COMMANDS = {
     "calibrate": "calibrate",
     "transitions": "transitions",
     "solve": "solve",
+    "tag": "tag",
 }
 
 

@@ -84,7 +84,7 @@ class ExtractOptions:
     fps: float = None
     start: int = 0
     stop: int = None
-    smooth: float = 2.0
+    smooth: float = 6.0
 
     def validate(self):
         if self.key not in ("auto", "chroma", "difference", "alpha"):

@@ -163,7 +163,7 @@ class LibraryWriter:
             ends = np.nonzero(~has)[0] + 1  # runs are contiguous: sprites arrive in frame order
             for a, b in zip(np.r_[0, ends[:-1]], ends):
                 if b - a > 1:
-                    track[a:b] = gaussian_filter1d(ground[a:b], smooth, axis=0, mode="nearest")
+                    track[a:b] = _smooth_track(ground[a:b], smooth)
         disp = np.zeros((n, 2))
         disp[has] = track[succ[has]] - track[has]
         # The last sprite of a run has no successor; it keeps its predecessor's
@@ -218,3 +218,19 @@ class LibraryWriter:
             for s in range(0, n, block):
                 writer.append(np.ascontiguousarray(mm[s:s + block, :, ::-1]))
             del mm
+
+
+def _smooth_track(track, sigma):
+    """Gaussian smoothing of one run's ground track that keeps both ends in place.
+
+    The run is extended by point reflection about each end before filtering,
+    so the smoothed track starts and ends where the measured one does and a
+    run's displacements still add up to its measured travel (plain edge
+    padding would slow the first and last strides).
+    """
+    n = len(track)
+    pad = min(int(np.ceil(4 * sigma)), n - 1)
+    head = 2 * track[0] - track[pad:0:-1]
+    tail = 2 * track[-1] - track[-2:-2 - pad:-1]
+    out = gaussian_filter1d(np.concatenate([head, track, tail]), sigma, axis=0, mode="nearest")
+    return out[pad:pad + n]

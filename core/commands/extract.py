@@ -37,8 +37,8 @@ def add_arguments(p):
                    help="track N subjects, each into its own library LIBRARY_1 .. LIBRARY_N (default 1)")
     p.add_argument("--min-motion", type=float, default=0.0, metavar="M_PER_S",
                    help="drop frames whose subject moves slower than this (default 0: keep all)")
-    p.add_argument("--smooth", type=float, default=2.0, metavar="FRAMES",
-                   help="smooth each run's ground track over this many frames (Gaussian sigma; 0: off; default 2)")
+    p.add_argument("--smooth", type=float, default=6.0, metavar="FRAMES",
+                   help="smooth each run's ground track over this many frames (Gaussian sigma; 0: off; default 6)")
     p.add_argument("--raster-height", type=int, metavar="PX", help="billboard raster height (default: native)")
     p.add_argument("--range", metavar="START:STOP", help="use only frames START <= i < STOP")
     p.add_argument("--fps", type=float, help="frame rate of an image sequence (default 30)")

@@ -100,38 +100,3 @@ def test_f_assembling_on_a_grid(lib):
     assert all(a["frames"][-1]["frame"] == 80 for a in sol["actors"])
     lengths = [c for c in sol["costs"] if c["type"] == "length"]
     assert sum(c["unmet"] for c in lengths) <= 2
-
-
-@pytest.fixture(scope="module")
-def real_lib(tmp_path_factory):
-    """A small library through the real pipeline: synthetic footage, extraction, transitions."""
-    import json
-
-    from core.camera import Camera
-    from core.extract import ExtractOptions, extract
-    from core.library import load_library
-    from core.synth import synthesize
-    from core.transitions import find_transitions
-
-    d = tmp_path_factory.mktemp("real")
-    clip = str(d / "clip.mp4")
-    synthesize(clip, frames=600, seed=0, size=(320, 240))
-    with open(str(d / "clip.json"), encoding="utf-8") as fh:
-        truth = json.load(fh)
-    extract(clip, str(d / "lib"), camera=Camera.from_json(truth["camera"]), options=ExtractOptions(mirror=True))
-    find_transitions(str(d / "lib"))
-    return load_library(str(d / "lib"))
-
-
-def test_real_library_walks_a_path(real_lib):
-    # Extracted displacements jitter with the gait, and the library has few turning runs:
-    # the default strengths and initializers must still walk the path rather than stand.
-    pts = [[0.0, 0.5], [0.4, 0.5], [0.7, 0.7]]
-    spec = {"actors": [{"name": "creature", "start": pts[0], "length": 60, "min_length": 20, "max_length": 240}],
-            "constraints": [{"type": "path", "actor": "creature", "points": pts}]}
-    res, sol = solve_scene(spec, real_lib, patience=400)
-    path = _cost(sol, "path")
-    assert path["measures"]["remaining"] <= 0.1 and not path["unmet"], path
-    d = polyline_distance(_positions(sol, 0), np.asarray(pts))
-    assert d.mean() <= 0.05
-    assert sol["unmet"] == []

@@ -469,8 +469,8 @@ def test_synthetic_footage_precision_and_recall(tmp_path):
     *matching*: gait phase within 1/8 stride and heading within 20 degrees;
     *near-perfect*: phase within 0.03 stride, heading within 0.1 rad and speed
     within 0.1 m/s. Measured with the default classifier (seeds 1, 2, 3):
-    precision 0.966, 0.970, 0.956; recall of near-perfect cuts 0.58, 0.65,
-    0.71 (the issue's target: precision 0.9 at recall 0.5). Seed 1 is checked
+    precision 0.934, 0.926, 0.963; recall of near-perfect cuts 0.63, 0.74,
+    0.69 (the issue's target: precision 0.9 at recall 0.5). Seed 1 is checked
     here.
     """
     from core.camera import Camera
