@@ -438,10 +438,10 @@ class PathTerm(_Term):
         ang = np.where(act & moving, da, 0.0)
         rel = p - self.a[seg]
         off = np.einsum("ijk,ijk->ij", rel, self.perp[seg])
-        # Past the end of the last segment the path is over: going on along its
-        # line counts as leaving the path.
-        over = np.where(seg == nseg - 1, np.maximum(np.einsum("ijk,ijk->ij", rel, self.u[seg]) - self.len[seg], 0.0),
-                        0.0)
+        # Distance to the segment, not its line: walking on along the line (past the
+        # path's end, or backwards before its start) counts as leaving the path.
+        along = np.einsum("ijk,ijk->ij", rel, self.u[seg])
+        over = np.maximum(along - self.len[seg], 0.0) + np.maximum(-along, 0.0)
         dist = np.where(act, off * off + over * over, 0.0)
         # Remaining at the window's last step (or where the actor holds, if it ends before).
         last = np.clip(np.maximum(hi, lo + 1) - 1, 0, batch.lengths - 1)
