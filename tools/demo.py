@@ -83,9 +83,11 @@ def _circle_spec(library, truth):
     """A walk once around a circle (the paper's Figure 7a) in the synthetic scene.
 
     Extracted displacements jitter with the gait and the footage has few long
-    turns, so the path is held loosely (distance 300) and not walking it costs
-    much (3000 per metre left); a patience of 1000 tries leaves time in the 30 s
-    for the random-walk start and restarts (``init`` ``"both"``).
+    turns, so the path is held hard (distance 5000, remaining 3000 per metre,
+    as in the footage scenes of ``bench/bench_scenes.py``) and the length is
+    about what walking it takes (240-360 frames at 0.45 m/s); a patience of
+    1000 tries leaves time in the 30 s for the random-walk start and restarts
+    (``init`` ``"both"``).
     """
     import math
     # 0.7 m: the synthetic creature's own runs turn no tighter than about
@@ -94,9 +96,9 @@ def _circle_spec(library, truth):
     pts = [[round(c[0] + r * math.cos(a), 4), round(c[1] + r * math.sin(a), 4)]
            for a in (2 * math.pi * k / 24 - math.pi / 2 for k in range(25))]
     return {"actors": [{"name": "creature", "library": 0, "start": pts[0],
-                        "length": 120, "min_length": 30, "max_length": 600}],
+                        "length": 300, "min_length": 240, "max_length": 360}],
             "constraints": [{"type": "path", "actor": "creature", "points": pts, "angle_strength": 1.0,
-                             "distance_strength": 300.0, "remaining_strength": 3000.0}],
+                             "distance_strength": 5000.0, "remaining_strength": 3000.0}],
             "optimizer": {"init": "both", "patience": 1000}}
 
 
