@@ -283,6 +283,16 @@ def solve_scene(spec_dict, library, seed=0, **optimizer):
     return result, solution_dict(result)
 
 
+def solution_positions(sol, i):
+    """Positions of actor ``i`` in a solution dict, (n, 2)."""
+    return np.array([f["position"] for f in sol["actors"][i]["frames"]])
+
+
+def solution_cost(sol, kind, n=0):
+    """The ``n``-th cost entry of type ``kind`` in a solution dict."""
+    return [c for c in sol["costs"] if c["type"] == kind][n]
+
+
 def write_tiny_library(dest, n=40, seed=0, overwrite=False):
     """A small procedural library: a blob whose shape cycles with period 10."""
     rng = np.random.default_rng(seed)

@@ -15,7 +15,7 @@ from core.control_costs import polyline_distance
 
 sys.path.insert(0, os.path.dirname(__file__))
 from footage_library import make_footage_library  # noqa: E402
-from motion_library import scene_b, scene_c, solve_scene  # noqa: E402
+from motion_library import scene_b, scene_c, solution_cost, solution_positions, solve_scene  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -23,14 +23,6 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def lib(tmp_path_factory):
     return make_footage_library(str(tmp_path_factory.mktemp("footage")), 3000, seed=7)
-
-
-def _positions(sol, i):
-    return np.array([f["position"] for f in sol["actors"][i]["frames"]])
-
-
-def _cost(sol, kind, n=0):
-    return [c for c in sol["costs"] if c["type"] == kind][n]
 
 
 def test_library_is_tagged_and_connected(lib):
@@ -48,9 +40,9 @@ def test_walks_a_bent_path(lib):
     spec = {"actors": [{"name": "creature", "start": pts[0], "length": 60, "min_length": 20, "max_length": 240}],
             "constraints": [{"type": "path", "actor": "creature", "points": pts}]}
     res, sol = solve_scene(spec, lib, patience=400)
-    path = _cost(sol, "path")
+    path = solution_cost(sol, "path")
     assert path["measures"]["remaining"] <= 0.1 and not path["unmet"], path
-    d = polyline_distance(_positions(sol, 0), np.asarray(pts))
+    d = polyline_distance(solution_positions(sol, 0), np.asarray(pts))
     assert d.mean() <= 0.05
     assert sol["unmet"] == []
 
@@ -60,13 +52,13 @@ def test_b_replacement_beats_beam_search(lib):
     res, sol = solve_scene(spec, lib, patience=200, init="random")
     _, beam = solve_scene(spec, lib, method="beam", beam_width=32)
     assert sol["total_cost"] < 0.5 * beam["total_cost"]
-    assert not _cost(sol, "location", 1)["unmet"]  # at the corner from 4 s on
+    assert not solution_cost(sol, "location", 1)["unmet"]  # at the corner from 4 s on
 
 
 def test_c_crossing_actors_keep_their_distance(lib):
     spec = scene_c()
     res, sol = solve_scene(spec, lib, patience=150, init="beam")
-    p0, p1 = _positions(sol, 0), _positions(sol, 1)
+    p0, p1 = solution_positions(sol, 0), solution_positions(sol, 1)
     assert np.linalg.norm(p0 - p1, axis=1).min() >= spec["constraints"][2]["d_min"]
-    assert not _cost(sol, "collision")["unmet"]
+    assert not solution_cost(sol, "collision")["unmet"]
     assert p0[-1, 0] > 0.5 and p1[-1, 0] < -0.5  # they did cross
