@@ -126,8 +126,13 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patien
     return best, best_cost
 
 
-def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, cancel=None, patience=None):
+def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, cancel=None, patience=None,
+                    order=None):
     """Beam search for every actor in turn; with ``time_limit``, widen while time remains.
+
+    Actors are searched in ``order`` (default: as listed), each against the ones
+    before it: leaders before their followers (see
+    :func:`core.optimize.formation_stages`).
 
     With a time limit the search is repeated with widths ``width``, ``2 width``,
     ``4 width`` ... and the best total is kept, so that it can be compared with
@@ -148,9 +153,9 @@ def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, can
     while True:
         rng = np.random.default_rng(seed)
         model.active[:] = False
-        seqs = []
+        seqs = [None] * model.n_actors
         ok = True
-        for a in range(model.n_actors):
+        for done, a in enumerate(range(model.n_actors) if order is None else order):
             dl = deadline if best is not None else None  # the first round always finishes
             seq, _ = beam_search(model, a, w, rng, dl, cancel, patience)
             if seq is None:
@@ -160,9 +165,9 @@ def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, can
                 ok = False
                 break
             model.set_sequence(a, seq)
-            seqs.append(seq)
-            report(progress, (time.monotonic() - t0) / time_limit if time_limit else (a + 1) / model.n_actors,
-                   f"beam search width {w}, actor {a + 1}/{model.n_actors}")
+            seqs[a] = seq
+            report(progress, (time.monotonic() - t0) / time_limit if time_limit else (done + 1) / model.n_actors,
+                   f"beam search width {w}, actor {done + 1}/{model.n_actors}")
         if ok:
             total = model.total()
             widths.append(w)

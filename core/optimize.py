@@ -28,13 +28,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .beam import beam_search
 from .control_costs import Batch
 from .errors import VideoSpritesError
 from .progress import check_cancel, report
 from .shortest_paths import PathSets
 
 __all__ = ["ApproxPaths", "OptimizeResult", "optimize", "random_sequence", "assemble_rows", "fit_lengths",
-           "candidates", "part_batch"]
+           "candidates", "part_batch", "formation_stages"]
 
 
 @dataclass
@@ -240,6 +241,9 @@ def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
                             "(too few transitions)")
 
 
+#: beam search at a stage's start stops this many steps past its best complete sequence
+_STAGE_BEAM_PATIENCE = 60
+
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)
 
 
@@ -337,8 +341,31 @@ def part_batch(model, a, seq, kind, k, l, full, lengths):
                  anchor_frame=cur.frames[0, l] - 1, shared=s, next_sprite=int(seq[l]))
 
 
+def formation_stages(model):
+    """Actors grouped by how many formation links lead from them to a free actor.
+
+    Stage 0 holds the actors that follow nobody, stage 1 those that follow a
+    stage-0 actor (a location constraint ``relative_to`` it), and so on. An
+    empty list means one stage (no formations, or followers in a cycle).
+    """
+    n = model.n_actors
+    links = [(t.follower, t.leader) for t in model.terms if t.kind == "location" and t.leader is not None]
+    if not links:
+        return []
+    level = np.zeros(n, np.int64)
+    for _ in range(n):
+        changed = False
+        for f, lead in links:
+            if level[f] < level[lead] + 1:
+                level[f] = level[lead] + 1
+                changed = True
+        if not changed:
+            return [np.nonzero(level == k)[0] for k in range(int(level.max()) + 1)]
+    return []  # a cycle of followers: no order to solve them in
+
+
 def optimize(model, paths, initial, patience=3000, max_iterations=None, time_limit=None, turn=100, seed=0,
-             progress=None, cancel=None, on_improvement=None):
+             progress=None, cancel=None, on_improvement=None, stages=None, stage_width=64):
     """Minimize the total cost by repeated subsequence replacement.
 
     Parameters
@@ -362,6 +389,17 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     on_improvement : callable, optional
         ``on_improvement(actor, sequence, total)`` after every accepted change
         (for live previews).
+    stages : list of array_like, optional
+        Actor groups optimized one after the other before all actors together
+        (see :func:`formation_stages`). While a group is optimized the later
+        groups are held out of its score: a leader judged against a follower
+        that has not caught up yet would rather stand than walk away from it.
+        The total may rise in those stages; it only falls in the last, joint one.
+    stage_width : int
+        When a later stage starts, each of its actors is also beam-searched
+        with this width against the settled ones (a follower's target is known
+        once its leader is, and beam search follows a known track well); the
+        cheaper of that and its current sequence is kept. 0 turns it off.
 
     Returns
     -------
@@ -373,21 +411,67 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     seqs = [np.asarray(s, np.int64).copy() for s in initial]
     for a, s in enumerate(seqs):
         model.set_sequence(a, s)
-    current = [model.actor_cost(a) for a in range(n_act)]
     total = model.total()
     history = [(0.0, 0, total)]
-    fails = np.zeros(n_act, np.int64)
-    stale = np.zeros(n_act, bool)
     coupled = [np.array([b for b in range(n_act) if b != a and _coupled(model, a, b)], np.int64)
                for a in range(n_act)]
-    it = accepted = 0
+    groups = [np.asarray(g, np.int64) for g in (stages or [])]
+    groups = groups + [np.arange(n_act)] if len(groups) > 1 else [np.arange(n_act)]
+    state = {"it": 0, "accepted": 0, "last_report": 0.0, "stage": 0, "stages": len(groups)}
     stopped = "patience"
-    a = 0
-    last_report = 0.0
+    for si, group in enumerate(groups):
+        joint = si == len(groups) - 1
+        later = np.ones(n_act, bool)
+        for g in groups[:si + 1]:
+            later[g] = False
+        model.active[:] = ~later
+        state["stage"] = si
+        if 0 < si < len(groups) - 1 and stage_width:
+            _restart_stage(model, seqs, group, stage_width, seed, cancel)
+        stopped = _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience,
+                         max_iterations, time_limit, turn, progress, cancel, on_improvement)
+        if stopped != "patience":
+            break
+    model.active[:] = True
+    total = model.total()
+    it = state["it"]
+    history.append((time.monotonic() - t0, it, total))
+    report(progress, 1.0, f"done: {it} tries, cost {total:.4g}")
+    return OptimizeResult(seqs, total, history, it, state["accepted"], stopped, time.monotonic() - t0)
+
+
+def _restart_stage(model, seqs, group, width, seed, cancel):
+    """Beam-search each actor of ``group`` against the current others; keep it where cheaper."""
+    rng = np.random.default_rng(seed)
+    for a in group:
+        a = int(a)
+        seq, cost = beam_search(model, a, width, rng, cancel=cancel, patience=_STAGE_BEAM_PATIENCE)
+        if seq is not None and cost < model.actor_cost(a):
+            seqs[a] = seq
+            model.set_sequence(a, seq)
+
+
+def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience, max_iterations,
+           time_limit, turn, progress, cancel, on_improvement):
+    """Hill-climb the actors of ``group`` in turns until each fails ``patience`` tries in a row.
+
+    Returns why it stopped: ``"patience"``, ``"time"`` or ``"iterations"``.
+    """
+    n_act = model.n_actors
+    current = np.zeros(n_act)
+    for a in group:
+        current[a] = model.actor_cost(a)
+    # Outside the joint stage an actor's score leaves out the held-out actors, so
+    # its change does not tell the total's: that is recomputed instead.
+    total = model.total() if joint else None
+    fails = np.full(n_act, patience, np.int64)
+    fails[group] = 0
+    stale = np.zeros(n_act, bool)
+    a = int(group[0])
     while True:
         active = np.nonzero(fails < patience)[0]
         if active.size == 0:
-            break
+            return "patience"
         a = int(active[np.searchsorted(active, a) % active.size])
         m = model.models[a]
         allow_start = m.spec.start_sprite is None
@@ -401,12 +485,10 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
             check_cancel(cancel)
             elapsed = time.monotonic() - t0
             if time_limit is not None and elapsed >= time_limit:
-                stopped = "time"
-                break
-            if max_iterations is not None and it >= max_iterations:
-                stopped = "iterations"
-                break
-            it += 1
+                return "time"
+            if max_iterations is not None and state["it"] >= max_iterations:
+                return "iterations"
+            state["it"] += 1
             seq = seqs[a]
             kind, k, l = _move(rng, len(seq), allow_start, allow_end, free)
             cand = candidates(model, paths, a, seq, kind, k, l)
@@ -424,33 +506,30 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
                     model.set_sequence(a, new)
                     # Coupled actors' costs change too; the total moves by a's change.
                     fresh = model.actor_cost(a)
-                    total += fresh - current[a]
+                    if joint:
+                        total += fresh - current[a]
+                        shown = total
+                    else:
+                        shown = model.total()
                     current[a] = fresh
                     stale[coupled[a]] = True
-                    accepted += 1
+                    state["accepted"] += 1
                     improved = True
-                    history.append((time.monotonic() - t0, it, float(total)))
+                    history.append((time.monotonic() - t0, state["it"], float(shown)))
                     if on_improvement is not None:
-                        on_improvement(a, new, float(total))
+                        on_improvement(a, new, float(shown))
             fails[a] = 0 if improved else fails[a] + 1
             if fails[a] >= patience:
                 break
-            if progress is not None and elapsed - last_report > 0.25:
-                last_report = elapsed
-                frac = max(float(np.mean(np.minimum(fails, patience))) / patience,
-                           elapsed / time_limit if time_limit else 0.0,
-                           it / max_iterations if max_iterations else 0.0)
-                report(progress, frac, f"iteration {it}, cost {total:.4g}")
-        else:
-            a += 1
-            continue
-        if stopped in ("time", "iterations"):
-            break
+            if progress is not None and elapsed - state["last_report"] > 0.25:
+                state["last_report"] = elapsed
+                # Stages share the bar; the clock and the budget are the whole run's.
+                done = (state["stage"] + float(np.mean(np.minimum(fails[group], patience))) / patience)
+                frac = max(done / state["stages"], elapsed / time_limit if time_limit else 0.0,
+                           state["it"] / max_iterations if max_iterations else 0.0)
+                shown = total if joint else history[-1][2]
+                report(progress, frac, f"iteration {state['it']}, cost {shown:.4g}")
         a += 1
-    total = model.total()
-    history.append((time.monotonic() - t0, it, total))
-    report(progress, 1.0, f"done: {it} tries, cost {total:.4g}")
-    return OptimizeResult(seqs, total, history, it, accepted, stopped, time.monotonic() - t0)
 
 
 def _coupled(model, a, b):

@@ -15,7 +15,7 @@ from .atomic import atomic_write_json
 from .beam import beam_search_all
 from .control_costs import CostModel
 from .errors import VideoSpritesError
-from .optimize import ApproxPaths, optimize, random_sequence
+from .optimize import ApproxPaths, formation_stages, optimize, random_sequence
 from .progress import report
 from .shortest_paths import TransitionGraph, load_or_compute_paths
 from .transition_store import load_transitions
@@ -113,11 +113,15 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         graphs[a.library] = TransitionGraph(costs)
     graph_list = [graphs.get(i) for i in range(len(libraries))]
     model = CostModel(spec, libraries, graph_list)
+    # Leaders before followers: beam search finds them in that order, and the optimizer
+    # settles each stage before the next one joins (see core.optimize.formation_stages).
+    stages = formation_stages(model)
+    order = np.concatenate(stages) if stages else None
     rng = np.random.default_rng(spec.seed)
     stats = {"method": method, "seed": spec.seed}
     if method == "beam":
         seqs, total, widths = beam_search_all(model, opt["beam_width"], spec.seed, opt["time_limit"],
-                                              _stage(progress, 0.0, 1.0), cancel)
+                                              _stage(progress, 0.0, 1.0), cancel, order=order)
         elapsed = time.monotonic() - t0
         stats.update(total=total, widths=widths, elapsed_s=elapsed)
         return SolveResult(model, seqs, method, [(elapsed, 0, total)], stats)
@@ -145,7 +149,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         t_run = time.monotonic() - t0
         if kind == "beam":
             init, _, _ = beam_search_all(model, opt["init_width"], spec.seed, None, None, cancel,
-                                         patience=_beam_patience(spec.fps))
+                                         patience=_beam_patience(spec.fps), order=order)
         else:
             init = [random_sequence(m, m.spec.length, rng) for m in model.models]
         remaining = None
@@ -161,7 +165,8 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         res = optimize(model, paths, init, patience=opt["patience"], max_iterations=opt["max_iterations"],
                        time_limit=remaining, turn=opt["turn"], seed=spec.seed,
                        progress=_stage(progress, lo, hi), cancel=cancel,
-                       on_improvement=_better_than(on_improvement, best.total if best else None))
+                       on_improvement=_better_than(on_improvement, best.total if best else None), stages=stages,
+                       stage_width=opt["follower_width"])
         res.history = [(t + t_run, i, c) for t, i, c in res.history]
         runs.setdefault(kind, []).append(res.total)
         if best is None or res.total < best.total:

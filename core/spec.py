@@ -162,6 +162,7 @@ OPTIMIZER_DEFAULTS = {
     "turn": 100,              # tries per actor before the next actor's turn
     "beam_width": 32,         # for the "beam" method
     "init_width": 8,          # beam width of the initial sequences
+    "follower_width": 64,     # beam width that starts formation followers once their leaders settled
 }
 
 

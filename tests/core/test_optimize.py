@@ -13,7 +13,7 @@ from core.beam import beam_search
 from core.errors import Cancelled, VideoSpritesError
 from core.library import load_library
 from core.library_writer import LibraryWriter
-from core.optimize import assemble_rows, fit_lengths
+from core.optimize import assemble_rows, fit_lengths, formation_stages
 from core.solution import solution_dict, solve_animation
 from core.spec import parse_spec
 from core.transition_store import load_transitions
@@ -93,6 +93,24 @@ def test_replacement_beats_its_beam_initialisation(lib):
     res = solve_animation(_spec(lib, data), [lib])
     hist = [h[2] for h in res.history]
     assert hist[-1] < hist[0]
+
+
+def _follow(actor, leader):
+    return {"type": "location", "actor": actor, "relative_to": leader, "offset": [0.0, 0.3]}
+
+
+def test_formation_stages_put_leaders_first(lib):
+    actors = [{"name": n, "start": [0.3 * i, 0.0], "length": 1} for i, n in enumerate("abcd")]
+    data = dict(SPEC, actors=actors, constraints=[_follow("c", "b"), _follow("b", "a")],
+                optimizer={"max_iterations": 5, "n_nearest": 20, "init": "random"})
+    res = solve_animation(_spec(lib, data), [lib])
+    stages = formation_stages(res.model)
+    assert [s.tolist() for s in stages] == [[0, 3], [1], [2]]
+    # a budget spent inside the first stage still returns every actor's sequence
+    assert res.stats["stopped"] == "iterations"
+    assert len(res.sequences) == 4 and all(len(s) == 30 for s in res.sequences)
+    cyc = dict(data, constraints=[_follow("a", "b"), _follow("b", "a")])
+    assert formation_stages(solve_animation(_spec(lib, cyc), [lib]).model) == []
 
 
 def test_assemble_and_fit_lengths():

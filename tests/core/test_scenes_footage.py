@@ -15,7 +15,8 @@ from core.control_costs import polyline_distance
 
 sys.path.insert(0, os.path.dirname(__file__))
 from footage_library import make_footage_library  # noqa: E402
-from motion_library import scene_b, scene_c, solution_cost, solution_positions, solve_scene  # noqa: E402
+from motion_library import (scene_b, scene_c, scene_e, solution_cost, solution_positions,  # noqa: E402
+                            solve_scene)
 
 pytestmark = pytest.mark.slow
 
@@ -62,3 +63,17 @@ def test_c_crossing_actors_keep_their_distance(lib):
     assert np.linalg.norm(p0 - p1, axis=1).min() >= spec["constraints"][2]["d_min"]
     assert not solution_cost(sol, "collision")["unmet"]
     assert p0[-1, 0] > 0.5 and p1[-1, 0] < -0.5  # they did cross
+
+
+def test_e_formation_keeps_its_offset(lib):
+    # Judged together from the start, the leader stood: walking away from a follower
+    # still at its start cost more than the path it left. Leaders settle first now.
+    spec = scene_e()
+    offset = np.asarray(spec["constraints"][1]["offset"])
+    res, sol = solve_scene(spec, lib, patience=300)
+    lead, follow = solution_positions(sol, 0), solution_positions(sol, 1)
+    lead = np.concatenate([lead, np.repeat(lead[-1:], len(follow) - len(lead), 0)])[:len(follow)]
+    err = np.linalg.norm(follow - lead - offset, axis=1)
+    assert err.mean() <= 0.1 * np.linalg.norm(offset)
+    assert solution_cost(sol, "path")["measures"]["remaining"] <= 0.1
+    assert sol["unmet"] == []
