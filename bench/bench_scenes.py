@@ -172,6 +172,9 @@ def main():
         short = sum(c["unmet"] for c in sol["costs"] if c["type"] == "length")
         print(f"    {args.side ** 2} actors: {col['measures']['violated_pairs']} violated pairs, "
               f"{short} shorter than 100 frames")
+        st = sol["stats"]
+        print(f"    kept the {st['init']} start's run, converged ({st['stopped']}) at {sol['history'][-1][0]:.1f} s "
+              f"of {st['elapsed_s']:.1f} s; totals per start {st['init_totals']}")
 
 
 if __name__ == "__main__":

@@ -47,6 +47,11 @@ def polyline_distance(points, polyline):
 
 
 _FAR = np.iinfo(np.int64).max // 4
+# Collision hash keys: frame, then cell column and row (cells of side 2 d_min; 2**20
+# cells either way of the origin is 400 km at d_min 0.2 m).
+_KEY_OFF = 1 << 20
+_KEY_ROW = 1 << 21
+_KEY_FRAME = 1 << 42
 
 
 class Batch:
@@ -517,30 +522,58 @@ class CollisionTerm(_Term):
         self.actors = spec.actors
         self.members = np.asarray(spec.actors, np.int64)
 
-    def frame_costs(self, a, batch, world, cache=None, chunk=1 << 21):
+    def frame_costs(self, a, batch, world, cache=None):
+        """Penalty per candidate step from every other member within ``d_min`` at that frame.
+
+        A spatial hash on (frame, cell of side ``2 d_min``): the present steps of
+        the other members whose bounding boxes come within reach, sorted by key;
+        each candidate step looks in the 2 x 2 cells its ``d_min`` disc can touch.
+        Work grows with the candidate steps and the neighbours actually found,
+        not with the number of members.
+        """
+        out = np.zeros((batch.size, batch.width))
         others = self.members[self.members != a]
         gi = world.index(batch.frames)
         inside = batch.mask & (gi >= 0) & (gi < world.span)
-        gi = np.clip(gi, 0, world.span - 1)
-        out = np.zeros((batch.size, batch.width))
+        if not inside.any() or others.size == 0:
+            return batch.frames, out
         dmin = self.spec.d_min
-        # Others in chunks so that (K, C, L) stays bounded for big groups; only
-        # others that are present and within reach of this batch at all.
-        lo = batch.p[batch.mask].min(axis=0) - dmin
-        hi = batch.p[batch.mask].max(axis=0) + dmin
-        f0, f1 = batch.frames[batch.mask].min(), batch.frames[batch.mask].max()
+        q = batch.p[inside]
+        lo, hi = q.min(axis=0) - dmin, q.max(axis=0) + dmin
+        f0, f1 = batch.frames[inside].min(), batch.frames[inside].max()
         near = (np.all(world.box_lo[others] <= hi, axis=1) & np.all(world.box_hi[others] >= lo, axis=1)
                 & (world.span_lo[others] <= f1) & (world.span_hi[others] >= f0))
-        others = others[near]
-        per = max(1, chunk // max(batch.size * batch.width, 1))
-        for s in range(0, len(others), per):
-            o = others[s:s + per]
-            op = world.p[o][:, gi]                 # (K, C, L, 2)
-            pres = world.present[o][:, gi] & inside[None]
-            diff = op - batch.p[None]
-            dist = np.sqrt(np.sum(diff * diff, axis=-1))
-            out += np.where(pres, np.maximum(dmin - dist, 0.0), 0.0).sum(axis=0)
+        keys, pts = self._hash(world, others[near])
+        if keys.size == 0:
+            return batch.frames, out
+        u = q / (2.0 * dmin)
+        cell = np.floor(u).astype(np.int64)
+        cell -= (u - cell < 0.5)          # the lower of the two cells per axis the disc reaches
+        base = gi[inside] * _KEY_FRAME + (cell[:, 0] + _KEY_OFF) * _KEY_ROW + (cell[:, 1] + _KEY_OFF)
+        # Keys are integers, so the end of cell k's range is the start of k + 1's:
+        # one sorted search finds the ranges of all four cells of every step.
+        k = base[:, None] + np.array([0, 1, _KEY_ROW, _KEY_ROW + 1])[None, :]
+        pos = np.searchsorted(keys, np.stack([k, k + 1], -1).ravel()).reshape(-1, 4, 2)
+        start, n = pos[..., 0].ravel(), (pos[..., 1] - pos[..., 0]).ravel()
+        hit = np.flatnonzero(n)
+        pen = np.zeros(len(q))
+        if hit.size:
+            n = n[hit]
+            rows = np.repeat(hit // 4, n)
+            idx = np.repeat(start[hit] - np.cumsum(n) + n, n) + np.arange(int(n.sum()))
+            d = np.linalg.norm(q[rows] - pts[idx], axis=1)
+            pen = np.bincount(rows, np.maximum(dmin - d, 0.0), minlength=len(q))
+        out[inside] = pen
         return batch.frames, self.spec.strength * out
+
+    def _hash(self, world, others):
+        """Sorted hash keys and positions of the present steps of ``others``."""
+        ko, g = np.nonzero(world.present[others])
+        pts = world.p[others[ko], g]
+        cell = np.floor(pts / (2.0 * self.spec.d_min)).astype(np.int64)
+        keys = g * _KEY_FRAME + (cell[:, 0] + _KEY_OFF) * _KEY_ROW + (cell[:, 1] + _KEY_OFF)
+        order = np.argsort(keys, kind="stable")
+        return keys[order], pts[order]
 
     def value(self, world):
         return self.report(world)["cost"]

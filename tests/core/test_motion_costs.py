@@ -146,6 +146,34 @@ def test_collision_cost_and_unmet_pairs(tiny):
     assert_allclose(model.actor_costs(0, model.world.batches[0])[0] - 0.0, want)
 
 
+def test_collision_hash_matches_every_pair(motion):
+    # Twelve actors crowded in one square metre, 40 candidate rows of one of them:
+    # the spatial hash must find exactly the penalties of the all-pairs sum.
+    rng = np.random.default_rng(3)
+    actors = [{"name": f"a{i}", "start": rng.uniform(-0.5, 0.5, 2).tolist(), "length": 40, "start_frame": i}
+              for i in range(12)]
+    data = {"actors": actors, "constraints": [{"type": "collision", "group": "all", "d_min": 0.3,
+                                               "strength": 7}]}
+    model = model_for(motion, data)
+    for a in range(12):
+        model.set_sequence(a, random_sequence(model.models[a], 40, rng))
+    seqs = np.stack([random_sequence(model.models[0], 40, rng) for _ in range(40)])
+    lengths = rng.integers(10, 41, 40)
+    seqs[np.arange(40)[None, :] >= lengths[:, None]] = -1
+    batch = Batch(model.models[0], seqs, lengths)
+    term = model.terms[-1]
+    frames, got = term.frame_costs(0, batch, model.world)
+    w = model.world
+    gi = w.index(batch.frames)
+    ok = batch.mask & (gi >= 0) & (gi < w.span)
+    gi = np.clip(gi, 0, w.span - 1)
+    op, pres = w.p[1:][:, gi], w.present[1:][:, gi] & ok[None]
+    dist = np.linalg.norm(op - batch.p[None], axis=-1)
+    want = 7 * np.where(pres, np.maximum(0.3 - dist, 0.0), 0.0).sum(axis=0)
+    assert want.sum() > 1.0  # the scene does crowd
+    assert_allclose(got, want, atol=1e-12)
+
+
 def test_polyline_distance():
     line = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
     assert_allclose(polyline_distance(np.array([[0.5, 0.2], [2.0, 0.5], [-1, 0]]), line), [0.2, 1.0, 1.0])
