@@ -94,15 +94,18 @@ def bench_a(lib, data, radius):
     final = hist[-1, 2]
     within = hist[np.argmax(hist[:, 2] <= final * 1.01), 0]
     st = sol["stats"]
-    start = st["elapsed_s"] - st["optimize_s"]
     show("a", sol, wall)
     d = polyline_distance(np.array([f["position"] for f in sol["actors"][0]["frames"]]), pts)
     print(f"    circle radius {radius:.3f} m, {sol['actors'][0]['length']} frames, mean distance "
-          f"{d.mean():.4f} m = {d.mean() / radius:.1%} of the radius; setup (paths + beam init) {start:.1f} s")
+          f"{d.mean():.4f} m = {d.mean() / radius:.1%} of the radius; paths {st['paths_s']:.1f} s")
     met = marks.get("met")
     print(f"    path walked with mean distance <= 5% radius after {met:.1f} s" if met is not None
           else "    path criteria not met")
-    print(f"    cost within 1% of final after {within + start:.1f} s (optimizer alone {within:.1f} s)")
+    first = st["runs"][0]
+    print(f"    first run ({first['init']} start, {first['init_s']:.1f}-{first['start_s']:.1f} s) converged "
+          f"({first['stopped']}) at {first['end_s']:.1f} s, total {first['total']:.4g} = "
+          f"{first['total'] / final:.3f} x the best of {len(st['runs'])} runs")
+    print(f"    cost within 1% of the best after {within:.1f} s (times from the solve's start)")
 
 
 def bench_b(lib, seconds=10.0):
@@ -173,8 +176,10 @@ def main():
         print(f"    {args.side ** 2} actors: {col['measures']['violated_pairs']} violated pairs, "
               f"{short} shorter than 100 frames")
         st = sol["stats"]
-        print(f"    kept the {st['init']} start's run, converged ({st['stopped']}) at {sol['history'][-1][0]:.1f} s "
-              f"of {st['elapsed_s']:.1f} s; totals per start {st['init_totals']}")
+        best = min(st["runs"], key=lambda r: r["total"])
+        print(f"    kept the {best['init']} start's run ({best['init_s']:.1f}-{best['start_s']:.1f} s start), "
+              f"converged ({best['stopped']}) at {best['end_s']:.1f} s of {st['elapsed_s']:.1f} s; "
+              f"{len(st['runs'])} runs, totals {st['init_totals']}")
 
 
 if __name__ == "__main__":

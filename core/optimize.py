@@ -427,7 +427,8 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
         model.active[:] = ~later
         state["stage"] = si
         if 0 < si < len(groups) - 1 and stage_width:
-            _restart_stage(model, seqs, group, stage_width, seed, cancel)
+            _restart_stage(model, seqs, group, stage_width, seed, cancel,
+                           None if time_limit is None else t0 + time_limit)
         stopped = _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience,
                          max_iterations, time_limit, turn, progress, cancel, on_improvement)
         if stopped != "patience":
@@ -440,12 +441,12 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     return OptimizeResult(seqs, total, history, it, state["accepted"], stopped, time.monotonic() - t0)
 
 
-def _restart_stage(model, seqs, group, width, seed, cancel):
+def _restart_stage(model, seqs, group, width, seed, cancel, deadline):
     """Beam-search each actor of ``group`` against the current others; keep it where cheaper."""
     rng = np.random.default_rng(seed)
     for a in group:
         a = int(a)
-        seq, cost = beam_search(model, a, width, rng, cancel=cancel, patience=_STAGE_BEAM_PATIENCE)
+        seq, cost = beam_search(model, a, width, rng, deadline, cancel, patience=_STAGE_BEAM_PATIENCE)
         if seq is not None and cost < model.actor_cost(a):
             seqs[a] = seq
             model.set_sequence(a, seq)

@@ -50,6 +50,9 @@ def step_cost_for(costs):
 
 
 _MIN_RESTART_S = 1.0
+#: a spec left unmet is tried again from a beam search this many times wider, at most this often
+_WIDEN = 4
+_MAX_WIDENINGS = 2
 
 
 def _beam_patience(fps):
@@ -140,15 +143,18 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
     paths = ApproxPaths(model, plain, n_nearest, seed=spec.seed)
     # "both": optimize from each initializer (sharing the time) and keep the better. Beam
     # search suits paths, a random walk suits look-ahead goals it would walk past greedily.
-    kinds = ["beam", "random"] if opt["init"] == "both" else [opt["init"]]
+    width = opt["init_width"]
+    kinds = [("beam", width), ("random", None)] if opt["init"] == "both" else [(opt["init"], width)]
+    widest = width * _WIDEN ** _MAX_WIDENINGS
     best = None
     runs = {}
+    run_log = []
     j = 0
     while j < len(kinds):
-        kind = kinds[j]
-        t_run = time.monotonic() - t0
+        kind, w = kinds[j]
+        t_init = time.monotonic() - t0
         if kind == "beam":
-            init, _, _ = beam_search_all(model, opt["init_width"], spec.seed, None, None, cancel,
+            init, _, _ = beam_search_all(model, w, spec.seed, None, None, cancel,
                                          patience=_beam_patience(spec.fps), order=order)
         else:
             init = [random_sequence(m, m.spec.length, rng) for m in model.models]
@@ -162,27 +168,42 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         else:
             lo = 0.2 + 0.8 * j / len(kinds)
             hi = lo + 0.8 / len(kinds)
+        t_run = time.monotonic() - t0  # history times count from the solve's start, after this start's init
         res = optimize(model, paths, init, patience=opt["patience"], max_iterations=opt["max_iterations"],
                        time_limit=remaining, turn=opt["turn"], seed=spec.seed,
                        progress=_stage(progress, lo, hi), cancel=cancel,
                        on_improvement=_better_than(on_improvement, best.total if best else None), stages=stages,
                        stage_width=opt["follower_width"])
         res.history = [(t + t_run, i, c) for t, i, c in res.history]
-        runs.setdefault(kind, []).append(res.total)
+        label = kind if w is None or w == width else f"beam{w}"
+        runs.setdefault(label, []).append(res.total)
+        run_log.append({"init": label, "init_s": t_init, "start_s": t_run, "end_s": time.monotonic() - t0,
+                        "total": res.total, "stopped": res.stopped, "iterations": res.iterations})
         if best is None or res.total < best.total:
-            best, best_kind = res, kind
+            best, best_kind = res, label
         j += 1
-        # Time left after every run converged: restart from another random walk (hill
+        if j < len(kinds) or res.stopped != "patience" or (opt["max_iterations"] is not None):
+            continue
+        # Every run converged. A constraint still unmet (a path left unwalked, say: the
+        # optimizer stands rather than walk off the path) gets a wider beam-search start,
+        # up to two more, time limit or not; then, with time left, random restarts (hill
         # climbing on real libraries ends in local minima that a new start often avoids).
-        if (j == len(kinds) and res.stopped == "patience" and opt["time_limit"] is not None
-                and opt["time_limit"] - (time.monotonic() - t0) > _MIN_RESTART_S):
-            kinds.append("random")
+        tried = max(ww for k, ww in kinds if k == "beam") if any(k == "beam" for k, _ in kinds) else 0
+        left = None if opt["time_limit"] is None else opt["time_limit"] - (time.monotonic() - t0)
+        if opt["init"] != "random" and tried and tried < widest and (left is None or left > _MIN_RESTART_S):
+            for a, sq in enumerate(best.sequences):
+                model.set_sequence(a, sq)
+            if any(c["unmet"] for c in model.breakdown()):
+                kinds.append(("beam", tried * _WIDEN))
+                continue
+        if left is not None and left > _MIN_RESTART_S:
+            kinds.append(("random", None))
     for a, s in enumerate(best.sequences):
         model.set_sequence(a, s)
     res = best
     stats.update(total=res.total, iterations=res.iterations, accepted=res.accepted, stopped=res.stopped,
                  optimize_s=res.elapsed, paths_s=t_paths, elapsed_s=time.monotonic() - t0,
-                 n_nearest=n_nearest, init=best_kind, init_totals=runs)
+                 n_nearest=n_nearest, init=best_kind, init_totals=runs, runs=run_log)
     report(progress, 1.0, "solved")
     return SolveResult(model, res.sequences, method, res.history, stats)
 
