@@ -149,6 +149,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
     best = None
     runs = {}
     run_log = []
+    hi = 0.2  # where the progress bar's last run ended
     j = 0
     while j < len(kinds):
         kind, w = kinds[j]
@@ -163,7 +164,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
             now = time.monotonic() - t0
             remaining = max(opt["time_limit"] - now, 0.0) / (len(kinds) - j)
             # Progress follows the clock, never backwards (a run may end before its share).
-            lo = max(0.2 + 0.8 * min(now / opt["time_limit"], 1.0), hi if j else 0.2)
+            lo = max(0.2 + 0.8 * min(now / opt["time_limit"], 1.0), hi)
             hi = max(0.2 + 0.8 * min((now + remaining) / opt["time_limit"], 1.0), lo)
         else:
             lo = 0.2 + 0.8 * j / len(kinds)

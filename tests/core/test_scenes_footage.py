@@ -16,8 +16,8 @@ from core.control_costs import polyline_distance
 
 sys.path.insert(0, os.path.dirname(__file__))
 from footage_library import footage_scene_a, make_footage_library  # noqa: E402
-from motion_library import (scene_b, scene_c, scene_d, scene_e, solution_cost, solution_positions,  # noqa: E402
-                            solve_scene)
+from motion_library import (scene_b, scene_c, scene_d, scene_e, scene_f,  # noqa: E402
+                            solution_cost, solution_positions, solve_scene)
 
 pytestmark = pytest.mark.slow
 
@@ -100,3 +100,14 @@ def test_e_formation_keeps_its_offset(lib):
     assert err.mean() <= 0.1 * np.linalg.norm(offset)
     assert solution_cost(sol, "path")["measures"]["remaining"] <= 0.1
     assert sol["unmet"] == []
+
+
+def test_f_assembling_on_a_grid(lib):
+    # 16 actors here; bench/bench_scenes.py --footage 17000 --scenes f runs the 64.
+    spec = scene_f(side=4, frames=60)
+    res, sol = solve_scene(spec, lib, patience=25, init="beam")
+    assert solution_cost(sol, "collision")["measures"]["violated_pairs"] <= 2
+    ends = np.array([a["end"] for a in spec["actors"]])
+    got = np.array([solution_positions(sol, i)[-1] for i in range(len(ends))])
+    np.testing.assert_allclose(got, ends, atol=1e-6)
+    assert sum(c["unmet"] for c in sol["costs"] if c["type"] == "length") <= 2
