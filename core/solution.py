@@ -53,6 +53,9 @@ _MIN_RESTART_S = 1.0
 #: a spec left unmet is tried again from a beam search this many times wider, at most this often
 _WIDEN = 4
 _MAX_WIDENINGS = 2
+#: random restarts end after this many runs in a row that beat the best by less than _RESTART_GAIN
+_FRUITLESS_RESTARTS = 3
+_RESTART_GAIN = 0.01
 
 
 def _beam_patience(fps):
@@ -150,6 +153,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
     runs = {}
     run_log = []
     hi = 0.2  # where the progress bar's last run ended
+    fruitless = 0  # runs in a row that did not beat the best by _RESTART_GAIN
     j = 0
     while j < len(kinds):
         kind, w = kinds[j]
@@ -181,7 +185,11 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         run_log.append({"init": label, "init_s": t_init, "start_s": t_run, "end_s": time.monotonic() - t0,
                         "total": res.total, "stopped": res.stopped, "iterations": res.iterations})
         if best is None or res.total < best.total:
+            # A restart counts as fruitful only if it beats the best by a visible margin.
+            fruitless = 0 if best is None or res.total < best.total * (1 - _RESTART_GAIN) else fruitless + 1
             best, best_kind = res, label
+        else:
+            fruitless += 1
         j += 1
         if j < len(kinds) or res.stopped != "patience" or (opt["max_iterations"] is not None):
             continue
@@ -197,7 +205,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
             if any(c["unmet"] for c in model.breakdown()):
                 kinds.append(("beam", tried * _WIDEN))
                 continue
-        if left is not None and left > _MIN_RESTART_S:
+        if left is not None and left > _MIN_RESTART_S and fruitless < _FRUITLESS_RESTARTS:
             kinds.append(("random", None))
     for a, s in enumerate(best.sequences):
         model.set_sequence(a, s)

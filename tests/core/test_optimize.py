@@ -95,6 +95,19 @@ def test_replacement_beats_its_beam_initialisation(lib):
     assert hist[-1] < hist[0]
 
 
+def test_restarts_end_when_they_stop_paying(lib):
+    # With time left every run converged, so random restarts follow; three in a row
+    # that do not beat the best by 1% end the solve long before its limit.
+    data = dict(SPEC, optimizer={"patience": 40, "n_nearest": 60, "init": "both", "time_limit": 300})
+    res = solve_animation(_spec(lib, data), [lib])
+    runs = res.stats["runs"]
+    assert res.stats["elapsed_s"] < 300 and all(r["stopped"] == "patience" for r in runs)
+    assert [r["init"] for r in runs[:2]] == ["beam", "random"] and len(runs) >= 4
+    best_before = min(r["total"] for r in runs[:-3])
+    assert all(r["total"] >= 0.99 * best_before for r in runs[-3:])
+    assert res.stats["total"] == pytest.approx(min(r["total"] for r in runs))
+
+
 def _follow(actor, leader):
     return {"type": "location", "actor": actor, "relative_to": leader, "offset": [0.0, 0.3]}
 
