@@ -171,8 +171,11 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
             lo = max(0.2 + 0.8 * min(now / opt["time_limit"], 1.0), hi)
             hi = max(0.2 + 0.8 * min((now + remaining) / opt["time_limit"], 1.0), lo)
         else:
-            lo = 0.2 + 0.8 * j / len(kinds)
-            hi = lo + 0.8 / len(kinds)
+            # A share of what is left, keeping one back: runs may be added (wider starts).
+            lo = hi
+            hi = lo + (1.0 - lo) / (len(kinds) - j + 1)
+        label = kind if w is None or w == width else f"beam{w}"
+        report(progress, lo, f"run {j + 1}: optimizing from the {label} start")
         t_run = time.monotonic() - t0  # history times count from the solve's start, after this start's init
         res = optimize(model, paths, init, patience=opt["patience"], max_iterations=opt["max_iterations"],
                        time_limit=remaining, turn=opt["turn"], seed=spec.seed,
@@ -180,7 +183,6 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
                        on_improvement=_better_than(on_improvement, best.total if best else None), stages=stages,
                        stage_width=opt["follower_width"])
         res.history = [(t + t_run, i, c) for t, i, c in res.history]
-        label = kind if w is None or w == width else f"beam{w}"
         runs.setdefault(label, []).append(res.total)
         run_log.append({"init": label, "init_s": t_init, "start_s": t_run, "end_s": time.monotonic() - t0,
                         "total": res.total, "stopped": res.stopped, "iterations": res.iterations})

@@ -108,6 +108,18 @@ def test_restarts_end_when_they_stop_paying(lib):
     assert res.stats["total"] == pytest.approx(min(r["total"] for r in runs))
 
 
+def test_unmet_spec_gets_wider_starts_and_progress_never_goes_back(lib):
+    # Nobody walks 3 m in 1 s: the spec stays unmet, so beam searches 4 and 16 times
+    # wider are tried after the first two runs, without a time limit.
+    data = dict(SPEC, constraints=[{"type": "location", "actor": "hamster", "target": [3.0, 0.0], "window": [1, 2]}],
+                optimizer={"patience": 30, "n_nearest": 60, "init": "both", "init_width": 2})
+    seen = []
+    res = solve_animation(_spec(lib, data), [lib], progress=lambda f, m: seen.append(f))
+    assert [r["init"] for r in res.stats["runs"]] == ["beam", "random", "beam8", "beam32"]
+    assert res.model.breakdown()[1]["unmet"]
+    assert np.all(np.diff(seen) >= 0) and seen[-1] == 1.0
+
+
 def _follow(actor, leader):
     return {"type": "location", "actor": actor, "relative_to": leader, "offset": [0.0, 0.3]}
 
