@@ -241,8 +241,8 @@ def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
                             "(too few transitions)")
 
 
-#: beam search at a stage's start stops this many steps past its best complete sequence
-_STAGE_BEAM_PATIENCE = 60
+#: beam search at a stage's start stops this many seconds of steps past its best complete sequence
+_STAGE_BEAM_PATIENCE_S = 2.0
 
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)
 
@@ -446,7 +446,8 @@ def _restart_stage(model, seqs, group, width, seed, cancel, deadline):
     rng = np.random.default_rng(seed)
     for a in group:
         a = int(a)
-        seq, cost = beam_search(model, a, width, rng, deadline, cancel, patience=_STAGE_BEAM_PATIENCE)
+        patience = max(30, int(round(_STAGE_BEAM_PATIENCE_S * model.models[a].fps)))
+        seq, cost = beam_search(model, a, width, rng, deadline, cancel, patience=patience)
         if seq is not None and cost < model.actor_cost(a):
             seqs[a] = seq
             model.set_sequence(a, seq)
