@@ -22,7 +22,13 @@ from .errors import VideoSpritesError
 from .library import predecessors
 from .progress import check_cancel, report
 
-__all__ = ["beam_search", "beam_search_all"]
+__all__ = ["beam_search", "beam_search_all", "patience_for"]
+
+
+def patience_for(fps, seconds=2.0):
+    """Steps past the best complete sequence after which a starting beam search stops:
+    ``seconds`` of frames, at least 30."""
+    return max(30, int(round(seconds * fps)))
 
 
 def _extend(csr, beams, at_end):

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .beam import beam_search
+from .beam import beam_search, patience_for
 from .control_costs import Batch
 from .errors import VideoSpritesError
 from .progress import check_cancel, report
@@ -241,9 +241,6 @@ def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
                             "(too few transitions)")
 
 
-#: beam search at a stage's start stops this many seconds of steps past its best complete sequence
-_STAGE_BEAM_PATIENCE_S = 2.0
-
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)
 
 
@@ -446,8 +443,7 @@ def _restart_stage(model, seqs, group, width, seed, cancel, deadline):
     rng = np.random.default_rng(seed)
     for a in group:
         a = int(a)
-        patience = max(30, int(round(_STAGE_BEAM_PATIENCE_S * model.models[a].fps)))
-        seq, cost = beam_search(model, a, width, rng, deadline, cancel, patience=patience)
+        seq, cost = beam_search(model, a, width, rng, deadline, cancel, patience=patience_for(model.models[a].fps))
         if seq is not None and cost < model.actor_cost(a):
             seqs[a] = seq
             model.set_sequence(a, seq)

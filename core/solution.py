@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .atomic import atomic_write_json
-from .beam import beam_search_all
+from .beam import beam_search_all, patience_for
 from .control_costs import CostModel
 from .errors import VideoSpritesError
 from .optimize import ApproxPaths, formation_stages, optimize, random_sequence
@@ -56,11 +56,6 @@ _MAX_WIDENINGS = 2
 #: random restarts end after this many runs in a row that beat the best by less than _RESTART_GAIN
 _FRUITLESS_RESTARTS = 3
 _RESTART_GAIN = 0.01
-
-
-def _beam_patience(fps):
-    """Beam-search initialization stops 2 s of frames after its best complete sequence."""
-    return max(30, int(round(2.0 * fps)))
 
 
 def _better_than(on_improvement, bound):
@@ -160,7 +155,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         t_init = time.monotonic() - t0
         if kind == "beam":
             init, _, _ = beam_search_all(model, w, spec.seed, None, None, cancel,
-                                         patience=_beam_patience(spec.fps), order=order)
+                                         patience=patience_for(spec.fps), order=order)
         else:
             init = [random_sequence(m, m.spec.length, rng) for m in model.models]
         remaining = None
@@ -199,7 +194,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         # optimizer stands rather than walk off the path) gets a wider beam-search start,
         # up to two more, time limit or not; then, with time left, random restarts (hill
         # climbing on real libraries ends in local minima that a new start often avoids).
-        tried = max(ww for k, ww in kinds if k == "beam") if any(k == "beam" for k, _ in kinds) else 0
+        tried = max((ww for k, ww in kinds if k == "beam"), default=0)
         left = None if opt["time_limit"] is None else opt["time_limit"] - (time.monotonic() - t0)
         if opt["init"] != "random" and tried and tried < widest and (left is None or left > _MIN_RESTART_S):
             for a, sq in enumerate(best.sequences):
