@@ -29,6 +29,7 @@ from .spec import CollisionSpec, FrameSpec, LengthSpec, LocationSpec, PathSpec, 
 __all__ = ["Batch", "World", "ActorModel", "CostModel", "polyline_distance", "wrap_angle"]
 
 _STILL = 1e-4  # metres per frame below which a sprite has no direction of motion (3 mm/s at 30 fps)
+_TRACK_AHEAD = 16  # steps past the latest row's last segment change searched first for the next one
 
 
 def wrap_angle(a):
@@ -384,6 +385,11 @@ class PathTerm(_Term):
         self.au = np.einsum("ij,ij->i", self.a, self.u)
         self.after = np.concatenate([np.cumsum(self.len[::-1])[::-1][1:], [0.0]])  # length of later segments
         self.total = float(self.len.sum())
+        self.end = self.len + self.au  # projection of each segment's end on its direction
+        # A sprite's direction of motion is a library constant: computed once, not per candidate.
+        d = np.asarray(models[spec.actor].displacement, np.float64)
+        self.heading = np.arctan2(d[:, 1], d[:, 0])
+        self.moving = np.hypot(d[:, 0], d[:, 1]) > _STILL
 
     def reusable(self, a):
         # Tracking runs forwards: a changed start moves every later step's segment.
@@ -409,44 +415,58 @@ class PathTerm(_Term):
         t = np.arange(width)
         act = (t[None, :] >= lo[:, None]) & (t[None, :] < hi[:, None])
         p = batch.p
+        px, py = p[..., 0], p[..., 1]
         seg = np.full((c, width), seg0, np.int64)
         if seg0 < nseg - 1:
             # Rows that passed every segment so far, and only the steps from the
             # earliest of their passing steps on: later segments get cheaper.
+            # Nearly every row passes the next segment within a few steps of the
+            # last: those steps are searched first, the rest only for rows not found there.
             tau = lo.copy()
             rows = np.arange(c)
             inc = np.zeros((c, width + 1), np.int64)
-            px, py = p[..., 0], p[..., 1]
+            ux, uy, end = self.u[:, 0], self.u[:, 1], self.end
             for j in range(seg0, nseg - 1):
-                c0 = int(tau[rows].min())
+                tr = tau[rows]
+                c0 = int(tr.min())
                 if c0 >= width:
                     break
-                full = rows.size == c
-                sx = px[:, c0:] if full else px[rows, c0:]
-                sy = py[:, c0:] if full else py[rows, c0:]
-                sa = act[:, c0:] if full else act[rows, c0:]
-                ok = sx * self.u[j, 0] + sy * self.u[j, 1] >= self.len[j] + self.au[j]
-                ok &= sa
-                ok &= t[None, c0:] >= tau[rows, None]
+                c1 = min(int(tr.max()) + _TRACK_AHEAD, width)
+                if rows.size == c:
+                    ok = px[:, c0:c1] * ux[j] + py[:, c0:c1] * uy[j] >= end[j]
+                    ok &= act[:, c0:c1]
+                else:
+                    ok = px[rows, c0:c1] * ux[j] + py[rows, c0:c1] * uy[j] >= end[j]
+                    ok &= act[rows, c0:c1]
+                ok &= t[None, c0:c1] >= tr[:, None]
                 hit = ok.any(axis=1)
+                first = ok.argmax(axis=1) + c0
+                if c1 < width and not hit.all():
+                    miss = np.nonzero(~hit)[0]
+                    rm = rows[miss]
+                    late = px[rm, c1:] * ux[j] + py[rm, c1:] * uy[j] >= end[j]
+                    late &= act[rm, c1:]
+                    hit[miss] = late.any(axis=1)
+                    first[miss] = late.argmax(axis=1) + c1
                 if not hit.any():
                     break
-                first = ok.argmax(axis=1)[hit] + c0
                 rows = rows[hit]
+                first = first[hit]
                 tau[rows] = first
                 inc[rows, first] += 1
             seg += np.cumsum(inc[:, :width], axis=1)
-        v = batch.v
-        moving = np.hypot(v[..., 0], v[..., 1]) > _STILL
-        da = np.abs(wrap_angle(np.arctan2(v[..., 1], v[..., 0]) - self.ang[seg]))
+        f = np.where(batch.mask, batch.seqs, 0)
+        da = np.abs(wrap_angle(self.heading[f] - self.ang[seg]))
         # A still sprite has no direction of motion, so no angle cost.
-        ang = np.where(act & moving, da, 0.0)
-        rel = p - self.a[seg]
-        off = np.einsum("ijk,ijk->ij", rel, self.perp[seg])
+        ang = np.where(act & self.moving[f], da, 0.0)
+        rx = px - self.a[:, 0][seg]
+        ry = py - self.a[:, 1][seg]
+        off = rx * self.perp[:, 0][seg] + ry * self.perp[:, 1][seg]
         # Distance to the segment, not its line: walking on along the line (past the
         # path's end, or backwards before its start) counts as leaving the path.
-        along = np.einsum("ijk,ijk->ij", rel, self.u[seg])
-        over = np.maximum(along - self.len[seg], 0.0) + np.maximum(-along, 0.0)
+        along = rx * self.u[:, 0][seg] + ry * self.u[:, 1][seg]
+        ln = self.len[seg]
+        over = np.maximum(along - ln, 0.0) + np.maximum(-along, 0.0)
         dist = np.where(act, off * off + over * over, 0.0)
         # Remaining at the window's last step (or where the actor holds, if it ends before).
         last = np.clip(np.maximum(hi, lo + 1) - 1, 0, batch.lengths - 1)

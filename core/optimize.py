@@ -149,7 +149,7 @@ def assemble_rows(pieces):
     Parameters
     ----------
     pieces : list of (ndarray (C, D) or (D,), ndarray (C,) or int)
-        Sprite arrays (a 1-D array is shared by all rows) and their lengths.
+        Sprite arrays and their lengths; a 1-D array is shared by all rows, whole.
 
     Returns
     -------
@@ -161,11 +161,14 @@ def assemble_rows(pieces):
     total = np.sum(lens, axis=0)
     out = np.full((c, max(int(total.max()), 1)), -1, np.int64)
     offset = np.zeros(c, np.int64)
+    ridx = np.arange(c)[:, None]
     for (arr, _), ln in zip(pieces, lens):
         arr = np.asarray(arr, np.int64)
         if arr.ndim == 1:
-            arr = np.broadcast_to(arr, (c, len(arr)))
-        if arr.shape[1]:
+            # A piece shared by all rows has one length: no per-row mask needed.
+            if len(arr):
+                out[ridx, offset[:, None] + np.arange(len(arr))[None, :]] = arr[None, :]
+        elif arr.shape[1]:
             rows, cols = np.nonzero(np.arange(arr.shape[1])[None, :] < ln[:, None])
             out[rows, offset[rows] + cols] = arr[rows, cols]
         offset += ln
@@ -262,8 +265,15 @@ def _move(rng, n, allow_start, allow_end, free="end"):
     return kind, int(max(n - 1 - gap, 0)), n - 1
 
 
-def candidates(model, paths, a, seq, kind, k, l):
-    """Candidate sequences of actor ``a`` for one move, or ``None``."""
+def candidates(model, paths, a, seq, kind, k, l, drop_head=False):
+    """Candidate sequences of actor ``a`` for one move, or ``None``.
+
+    Returns ``(rows, lengths, head)``: padded rows, their lengths and the
+    number of leading steps of ``seq`` left out of them. ``head`` is 0 unless
+    ``drop_head`` is set and the move keeps the start of a fixed-start actor
+    (a middle or end move, ``k > 0``): the rows then hold steps ``k`` on, which
+    is all that :func:`part_batch` scores.
+    """
     m = model.models[a]
     n = len(seq)
     frames = np.arange(k, l + 1)
@@ -272,6 +282,8 @@ def candidates(model, paths, a, seq, kind, k, l):
     else:
         frames = frames + m.spec.anchor_frame - n + 1
     ps = paths.for_frames(a, frames)
+    head = k if drop_head and m.spec.fixed == "start" and kind != "start" and k > 0 else 0
+    lead = [(seq[:k], k)] if k > head else []
     if kind == "middle":
         ft, _ = ps.forward(seq[k])
         bt, _ = ps.backward(seq[l])
@@ -281,7 +293,7 @@ def candidates(model, paths, a, seq, kind, k, l):
             return None
         fp, fl = ps.forward_paths(seq[k], fv[fi])
         bp, bl = ps.backward_paths(seq[l], bv[bi])
-        pieces = [(seq[:k], k), (fp, fl), (bp[:, 1:], bl - 1), (seq[l + 1:], n - l - 1)]
+        pieces = lead + [(fp, fl), (bp[:, 1:], bl - 1), (seq[l + 1:], n - l - 1)]
     elif kind == "start":
         bt, _ = ps.backward(seq[l])
         bv = np.nonzero(bt >= 0)[0]
@@ -291,9 +303,9 @@ def candidates(model, paths, a, seq, kind, k, l):
         ft, _ = ps.forward(seq[k])
         fv = np.nonzero(ft >= 0)[0]
         fp, fl = ps.forward_paths(seq[k], fv)
-        pieces = [(seq[:k], k), (fp, fl)]
+        pieces = lead + [(fp, fl)]
     seqs, lengths = assemble_rows(pieces)
-    lo, hi = m.spec.min_length, m.spec.max_length
+    lo, hi = m.spec.min_length - head, m.spec.max_length - head
     if lengths.min() < lo or lengths.max() > hi:
         nxt, prv = paths.continuation(a)
         seqs, lengths = fit_lengths(seqs, lengths, lo, hi, m.spec.fixed, nxt, prv)
@@ -307,14 +319,16 @@ def candidates(model, paths, a, seq, kind, k, l):
         _, first = np.unique(key, return_index=True)
         first.sort()
         seqs, lengths = seqs[first], lengths[first]
-    return seqs, lengths
+    return seqs, lengths, head
 
 
-def part_batch(model, a, seq, kind, k, l, full, lengths):
+def part_batch(model, a, seq, kind, k, l, full, lengths, head=0):
     """The changed parts of candidate rows as a :class:`Batch`, or ``None`` when nothing is shared.
 
     With a fixed start, middle and end moves keep the head ``s_1..s_{k-1}``;
     with a fixed end, middle and start moves keep the tail ``s_l..s_n``.
+    ``full`` and ``lengths`` are :func:`candidates`' rows, without the first
+    ``head`` steps when it left them out.
     """
     m = model.models[a]
     cur = model.world.batches[a]
@@ -322,7 +336,8 @@ def part_batch(model, a, seq, kind, k, l, full, lengths):
     if m.spec.fixed == "start":
         if kind == "start" or k == 0:
             return None
-        return Batch(m, full[:, k:], lengths - k, anchor=cur.p[0, k], anchor_frame=cur.frames[0, k], shared=k,
+        part, plen = (full, lengths) if head else (full[:, k:], lengths - k)
+        return Batch(m, part, plen, anchor=cur.p[0, k], anchor_frame=cur.frames[0, k], shared=k,
                      prev_sprite=int(seq[k - 1]))
     if kind == "end" or l == 0:
         return None
@@ -489,17 +504,17 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
             state["it"] += 1
             seq = seqs[a]
             kind, k, l = _move(rng, len(seq), allow_start, allow_end, free)
-            cand = candidates(model, paths, a, seq, kind, k, l)
+            cand = candidates(model, paths, a, seq, kind, k, l, drop_head=reuse)
             improved = False
             if cand is not None:
-                full, lengths = cand
-                batch = part_batch(model, a, seq, kind, k, l, full, lengths) if reuse else None
+                full, lengths, head = cand
+                batch = part_batch(model, a, seq, kind, k, l, full, lengths, head) if reuse else None
                 if batch is None:
                     batch = Batch(m, full, lengths)
                 costs = model.actor_costs(a, batch)
                 best = int(np.argmin(costs))
                 if costs[best] < current[a] - 1e-9 * max(1.0, abs(current[a])):
-                    new = full[best, :lengths[best]].copy()
+                    new = np.concatenate([seq[:head], full[best, :lengths[best]]])
                     seqs[a] = new
                     model.set_sequence(a, new)
                     # Coupled actors' costs change too; the total moves by a's change.

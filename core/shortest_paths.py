@@ -30,6 +30,7 @@ lazily, a batch at a time, and kept in memory.
 import hashlib
 import json
 import os
+from collections import OrderedDict
 
 import numpy as np
 import scipy.sparse as sp
@@ -44,6 +45,8 @@ __all__ = ["PathSets", "TransitionGraph", "compute_rows", "estimate_limit", "loa
 
 _CACHE_VERSION = 1
 _NAMES = ("targets", "dist", "parent")
+# Rows whose paths are kept built, per direction (a row is N x path length int32).
+_TABLES = 512
 
 
 class TransitionGraph:
@@ -209,6 +212,7 @@ class _Side:
             self.dist = np.full((m, self.n), np.inf, np.float32)
             self.parent = np.full((m, self.n), -1, np.int32)
             self.done = np.zeros(m, bool)
+        self._tables = OrderedDict()
 
     def ensure(self, sprites):
         if self.done is None:
@@ -227,10 +231,22 @@ class _Side:
 
     def chains(self, i, slots):
         """Sprites from each slot up to the root (slot first, root last), padded with -1."""
+        table, lengths = self._table(i)
+        slots = np.asarray(slots, np.int64)
+        ln = lengths[slots]
+        return table[slots, :int(ln.max()) if ln.size else 1], ln
+
+    def _table(self, i):
+        # The optimizer asks for the same few hundred rows (its sequences' sprites)
+        # over and over: all of a row's chains are built once and kept, most recent last.
+        hit = self._tables.get(i)
+        if hit is not None:
+            self._tables.move_to_end(i)
+            return hit
         self.ensure([i])
         par = np.asarray(self.parent[i])
         tg = np.asarray(self.targets[i])
-        slots = np.asarray(slots, np.int64)
+        slots = np.nonzero(tg >= 0)[0]
         cur = slots.copy()
         out = [tg[cur]]
         alive = cur > 0
@@ -238,9 +254,13 @@ class _Side:
             cur = np.where(alive, par[cur], 0)
             out.append(np.where(alive, tg[cur], -1))
             alive = alive & (cur > 0)
-        chain = np.stack(out, axis=1)
-        lengths = (chain >= 0).sum(axis=1)
-        return chain, lengths
+        table = np.full((len(tg), len(out)), -1, tg.dtype)
+        table[slots] = np.stack(out, axis=1)
+        lengths = (table >= 0).sum(axis=1)
+        self._tables[i] = (table, lengths)
+        if len(self._tables) > _TABLES:
+            self._tables.popitem(last=False)
+        return table, lengths
 
 
 class PathSets:

@@ -204,6 +204,13 @@ def test_sets_are_nearest_first_and_paths_cost_what_they_say(motion):
         for row, n, dist in zip(bpaths, blen, bd[okb]):
             assert row[n - 1] == i
             assert_allclose(g.pair_costs(row[:n - 1], row[1:n]).sum(), dist, rtol=1e-5, atol=1e-5)
+        # A subset of slots, asked for again (the row's paths are kept built), is the same
+        # rows cut to their own longest path.
+        some = np.nonzero(ok)[0][::3]
+        sp, sl = ps.forward_paths(i, some)
+        assert_array_equal(sl, lengths[::3])
+        assert sp.shape[1] == sl.max()
+        assert_array_equal(sp, paths[::3, :sp.shape[1]])
 
 
 def test_path_cache_is_written_reused_and_keyed(motion):
@@ -252,12 +259,19 @@ def test_changed_part_scores_equal_full_scores(motion):
             cand = candidates(model, paths, 0, seq, kind, k, l)
             if cand is None:
                 continue
-            full, lengths = cand
+            full, lengths, _ = cand
             pb = part_batch(model, 0, seq, kind, k, l, full, lengths)
             if pb is None:
                 continue
             whole = model.actor_costs(0, Batch(model.models[0], full, lengths))
             assert_allclose(model.actor_costs(0, pb), whole, rtol=1e-9, atol=1e-7)
+            # The same rows built without the shared head score the same.
+            part, plen, head = candidates(model, paths, 0, seq, kind, k, l, drop_head=True)
+            assert head == (k if model.models[0].spec.fixed == "start" else 0)
+            assert_array_equal(plen, lengths - head)
+            assert_array_equal(part, full[:, head:head + part.shape[1]])
+            hb = part_batch(model, 0, seq, kind, k, l, part, plen, head)
+            assert_allclose(model.actor_costs(0, hb), whole, rtol=1e-9, atol=1e-7)
             tested += 1
             b = int(np.argmin(whole))
             model.set_sequence(0, full[b, :lengths[b]])
