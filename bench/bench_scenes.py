@@ -4,6 +4,7 @@ Prints time and costs per scene:
 
 - (a) a circle path, 300 output frames: time until the path is walked with a mean
   distance under 5% of the radius, and until the cost is within 1% of its final value;
+  then one run per seed (``--seeds``) to its own convergence: time to within 1% of its final cost;
 - (b) replacement vs beam search given the same time;
 - (c) crossing with anti-collision, (d) path then frame constraint, (e) formation;
 - (f) 64 actors assembling on an 8 x 8 grid (long; ``--scenes f``), within 15 minutes.
@@ -50,10 +51,10 @@ def library(n, tagged):
     return lib
 
 
-def spec_of(data, lib, **opt):
+def spec_of(data, lib, seed=1, **opt):
     d = dict(data)
     d["optimizer"] = dict(d.get("optimizer", {}), **opt)
-    return parse_spec(d, fps=lib.fps, library_count=1, library_tags=[set(lib.tags)], seed=1)
+    return parse_spec(d, fps=lib.fps, library_count=1, library_tags=[set(lib.tags)], seed=seed)
 
 
 def show(name, sol, wall):
@@ -108,6 +109,31 @@ def bench_a(lib, data, radius):
     print(f"    cost within 1% of the best after {within:.1f} s (times from the solve's start)")
 
 
+def bench_a_seeds(lib, data, seeds):
+    """One run per seed from the beam-search start, to its own convergence (patience 600, no time limit)."""
+    print(f"  (a) convergence, {len(seeds)} seeds, one run each (beam start, patience 600):")
+    within, finals = [], []
+    for seed in seeds:
+        res = solve_animation(spec_of(data, lib, seed=seed, patience=600, init="beam"), [lib])
+        hist = np.array(res.history)
+        final = hist[-1, 2]
+        w = hist[np.argmax(hist[:, 2] <= final * 1.01), 0]
+        run = res.stats["runs"][0]
+        within.append(w)
+        finals.append(final)
+        print(f"    seed {seed}: total {final:.4g}, within 1% of it after {w:.1f} s, converged ({run['stopped']}) "
+              f"at {run['end_s']:.1f} s, {res.stats['iterations']} tries "
+              f"({(run['end_s'] - run['start_s']) / res.stats['iterations'] * 1e3:.2f} ms each)")
+    within = np.array(within)
+    print(f"    within 1% of the final cost after: median {np.median(within):.1f} s, max {within.max():.1f} s; "
+          f"<= 10 s for {int(np.sum(within <= 10.0))} of {len(seeds)} seeds; totals mean {np.mean(finals):.4g}")
+
+
+def _seeds(text):
+    lo, _, hi = text.partition("-")
+    return list(range(int(lo), int(hi or lo) + 1))
+
+
 def bench_b(lib, seconds=10.0):
     data = scene_b()
     t = time.perf_counter()
@@ -138,6 +164,7 @@ def main():
                     help="use a library extracted from FRAMES frames of synthetic footage instead of the "
                          "procedural one (17000 frames give about 30,000 sprites; built once, kept)")
     ap.add_argument("--library", help="use this library (with transitions and a 'standing' tag) instead")
+    ap.add_argument("--seeds", default="1-5", help="seeds of the convergence runs of (a), e.g. 1-10 ('0' for none)")
     args = ap.parse_args()
     if args.library:
         lib = load_library(args.library)
@@ -150,6 +177,8 @@ def main():
     extracted = bool(args.library or args.footage)
     if "a" in args.scenes:
         bench_a(lib, *(footage_scene_a() if extracted else scene_a(300)))
+        if args.seeds != "0":
+            bench_a_seeds(lib, (footage_scene_a() if extracted else scene_a(300))[0], _seeds(args.seeds))
     if "b" in args.scenes:
         bench_b(lib)
     if "c" in args.scenes:

@@ -426,32 +426,45 @@ class PathTerm(_Term):
             rows = np.arange(c)
             inc = np.zeros((c, width + 1), np.int64)
             ux, uy, end = self.u[:, 0], self.u[:, 1], self.end
+            # ufunc reductions called directly: the ndarray methods' Python wrappers
+            # cost as much as the work on these small arrays.
+            any_, lo_, hi_ = np.logical_or.reduce, np.minimum.reduce, np.maximum.reduce
+            # Steps where every row is inside its window need no window test.
+            all_in = (int(hi_(lo)), int(lo_(hi)))
             for j in range(seg0, nseg - 1):
                 tr = tau[rows]
-                c0 = int(tr.min())
+                c0 = int(lo_(tr))
                 if c0 >= width:
                     break
-                c1 = min(int(tr.max()) + _TRACK_AHEAD, width)
+                top = int(hi_(tr))
+                c1 = min(top + _TRACK_AHEAD, width)
+                inside = all_in[0] <= c0 and c1 <= all_in[1]
                 if rows.size == c:
                     ok = px[:, c0:c1] * ux[j] + py[:, c0:c1] * uy[j] >= end[j]
-                    ok &= act[:, c0:c1]
+                    if not inside:
+                        ok &= act[:, c0:c1]
                 else:
                     ok = px[rows, c0:c1] * ux[j] + py[rows, c0:c1] * uy[j] >= end[j]
-                    ok &= act[rows, c0:c1]
-                ok &= t[None, c0:c1] >= tr[:, None]
-                hit = ok.any(axis=1)
+                    if not inside:
+                        ok &= act[rows, c0:c1]
+                if top > c0:  # rows in step need no test of their own start
+                    ok &= t[None, c0:c1] >= tr[:, None]
+                hit = any_(ok, axis=1)
                 first = ok.argmax(axis=1) + c0
-                if c1 < width and not hit.all():
+                found = np.count_nonzero(hit)
+                if c1 < width and found < hit.size:
                     miss = np.nonzero(~hit)[0]
                     rm = rows[miss]
                     late = px[rm, c1:] * ux[j] + py[rm, c1:] * uy[j] >= end[j]
                     late &= act[rm, c1:]
-                    hit[miss] = late.any(axis=1)
+                    hit[miss] = any_(late, axis=1)
                     first[miss] = late.argmax(axis=1) + c1
-                if not hit.any():
+                    found = np.count_nonzero(hit)
+                if not found:
                     break
-                rows = rows[hit]
-                first = first[hit]
+                if found < hit.size:
+                    rows = rows[hit]
+                    first = first[hit]
                 tau[rows] = first
                 inc[rows, first] += 1
             seg += np.cumsum(inc[:, :width], axis=1)

@@ -48,13 +48,16 @@ def positions(seqs, lengths, displacement, anchor, fixed="start"):
     seqs = np.asarray(seqs)
     lengths = np.asarray(lengths, np.int64)
     c, width = seqs.shape
-    mask = padded_mask(lengths, width)
-    v = np.asarray(displacement)[np.where(mask, seqs, 0)].astype(np.float64)
+    cols = np.arange(width)[None, :]
+    mask = cols < lengths[:, None]
+    v = np.asarray(displacement, np.float64)[np.where(mask, seqs, 0)]
     v[~mask] = 0.0
-    # p_t = p_0 + sum_{u < t} v_u (exclusive cumulative sum), computed in place.
-    p = np.cumsum(v, axis=1)
-    p[:, 1:] = p[:, :-1]
+    # p_t = p_0 + sum_{u < t} v_u (exclusive cumulative sum). Leaving out the last
+    # step's velocity too makes every step past the end hold the last position.
+    run = np.where((cols < lengths[:, None] - 1)[:, :, None], v, 0.0)
+    p = np.empty_like(v)
     p[:, 0] = 0.0
+    np.cumsum(run[:, :-1], axis=1, out=p[:, 1:])
     anchor = np.broadcast_to(np.asarray(anchor, np.float64), (c, 2))
     if fixed == "start":
         p += anchor[:, None, :]
@@ -63,10 +66,6 @@ def positions(seqs, lengths, displacement, anchor, fixed="start"):
         p += (anchor - last)[:, None, :]
     else:
         raise ValueError(f"fixed must be 'start' or 'end', got {fixed!r}")
-    # Past the end nothing moves: hold the last position.
-    if not mask.all():
-        last = p[np.arange(c), np.maximum(lengths - 1, 0)]
-        p = np.where(mask[:, :, None], p, last[:, None, :])
     return p, v
 
 

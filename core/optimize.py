@@ -17,7 +17,10 @@ continuation, so fixed-length actors get the same variety of moves.
 The approximating cost ``C^`` that defines ``F``, ``B`` and ``S*`` is the
 smoothness cost, plus the speed preference for actors that have one, plus an
 actor's frame constraint when most of the replaced steps lie in its window
-(Section 6.1). Several actors are optimized in turns of ``turn`` tries each,
+(Section 6.1). After a run of failed tries, a middle move of a fixed-start
+actor brings siblings: pieces of other lengths from the same ``k``, scored in
+the same batch (they share the head, so the batch costs little more than one
+move's), each counted as a try. Several actors are optimized in turns of ``turn`` tries each,
 the others held fixed. The search ends when every actor has failed
 ``patience`` tries in a row, after ``max_iterations`` tries, or at
 ``time_limit``; only the time limit makes results depend on machine speed.
@@ -191,15 +194,21 @@ def fit_lengths(seqs, lengths, lo, hi, fixed, nxt, prv):
         cols = np.arange(out.shape[1])
         src = np.take_along_axis(seqs, np.minimum(cols[None, :], seqs.shape[1] - 1).repeat(c, 0), axis=1)
         out = np.where(cols[None, :] < keep[:, None], src, -1)
-        last = out[np.arange(c), np.maximum(keep - 1, 0)]
-        ok = np.ones(c, bool)
-        for j in range(int(keep.min()), int(target.max())):
-            need = (j >= keep) & (j < target) & ok
-            if not need.any():
-                continue
-            last = np.where(need, nxt[np.maximum(last, 0)], last)
-            ok &= ~(need & (last < 0))
-            out[need & ok, j] = last[need & ok]
+        more = int((target - keep).max())
+        if more <= 0:
+            return out, target
+        # Each row's extension follows nxt from its last sprite; -1 (a dead end) stays -1.
+        step = np.append(np.asarray(nxt, np.int64), -1)
+        cur = out[np.arange(c), np.maximum(keep - 1, 0)]
+        ext = np.empty((c, more), np.int64)
+        for j in range(more):
+            cur = step[cur]
+            ext[:, j] = cur
+        at = cols[None, :] - keep[:, None]
+        grow = (at >= 0) & (cols[None, :] < target[:, None])
+        vals = np.take_along_axis(ext, np.clip(at, 0, more - 1), axis=1)
+        out = np.where(grow, vals, out)
+        ok = ~(grow & (vals < 0)).any(axis=1)
         return out, np.where(ok, target, 0)
     # Fixed end: work on reversed rows so that the free end is the row's end.
     rev = _reverse_rows(seqs, lengths)
@@ -244,7 +253,16 @@ def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
                             "(too few transitions)")
 
 
+# Every this many failed tries in a row add a sibling to a middle move (at most _SIBLINGS moves in all).
+_SIBLING_AFTER = 10
+_SIBLINGS = 16
+
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)
+
+
+def _gap(rng, n):
+    # Log-uniform: mostly short pieces, sometimes long ones.
+    return int(np.exp(rng.uniform(0.0, np.log(max(n, 2)))))
 
 
 def _move(rng, n, allow_start, allow_end, free="end"):
@@ -254,8 +272,7 @@ def _move(rng, n, allow_start, allow_end, free="end"):
     weight = {"middle": 0.6, "start": 0.3 if free == "start" else 0.1, "end": 0.3 if free == "end" else 0.1}
     probs = np.array([weight[k] for k in kinds])
     kind = kinds[rng.choice(len(kinds), p=probs / probs.sum())]
-    # Gaps log-uniform: mostly short pieces, sometimes long ones.
-    gap = int(np.exp(rng.uniform(0.0, np.log(max(n, 2)))))
+    gap = _gap(rng, n)
     if kind == "middle":
         k = int(rng.integers(0, max(n - 1, 1)))
         l = min(k + max(gap, 1), n - 1)
@@ -305,6 +322,12 @@ def candidates(model, paths, a, seq, kind, k, l, drop_head=False):
         fp, fl = ps.forward_paths(seq[k], fv)
         pieces = lead + [(fp, fl)]
     seqs, lengths = assemble_rows(pieces)
+    return _finish(model, paths, a, seqs, lengths, head)
+
+
+def _finish(model, paths, a, seqs, lengths, head):
+    """Fit candidate rows to the actor's lengths and drop repeated rows: ``(rows, lengths, head)`` or ``None``."""
+    m = model.models[a]
     lo, hi = m.spec.min_length - head, m.spec.max_length - head
     if lengths.min() < lo or lengths.max() > hi:
         nxt, prv = paths.continuation(a)
@@ -313,13 +336,18 @@ def candidates(model, paths, a, seq, kind, k, l, drop_head=False):
         if not ok.any():
             return None
         seqs, lengths = seqs[ok], lengths[ok]
+    seqs, lengths = _unique_rows(seqs, lengths)
+    return seqs, lengths, head
+
+
+def _unique_rows(seqs, lengths):
     # Many t give the same sequence (every t on S*(s_k -> s_l) does): score each once.
     if seqs.shape[1] <= len(_HASH):
         key = np.where(seqs >= 0, seqs + 1, 0) @ _HASH[:seqs.shape[1]] + lengths * 1000003
         _, first = np.unique(key, return_index=True)
         first.sort()
         seqs, lengths = seqs[first], lengths[first]
-    return seqs, lengths, head
+    return seqs, lengths
 
 
 def part_batch(model, a, seq, kind, k, l, full, lengths, head=0):
@@ -501,10 +529,22 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
                 return "time"
             if max_iterations is not None and state["it"] >= max_iterations:
                 return "iterations"
-            state["it"] += 1
             seq = seqs[a]
-            kind, k, l = _move(rng, len(seq), allow_start, allow_end, free)
-            cand = candidates(model, paths, a, seq, kind, k, l, drop_head=reuse)
+            n = len(seq)
+            kind, k, l = _move(rng, n, allow_start, allow_end, free)
+            ends = [l]
+            if kind == "middle" and k > 0 and reuse and m.spec.fixed == "start":
+                # Near a local minimum nearly every try fails, and scoring a batch costs
+                # little more than its first row: after a run of failures, middle pieces
+                # of more lengths from the same k (one shared head) are scored together.
+                more = min(int(fails[a]) // _SIBLING_AFTER, _SIBLINGS - 1)
+                if max_iterations is not None:
+                    more = min(more, max_iterations - state["it"] - 1)
+                ends += [min(k + max(_gap(rng, n), 1), n - 1) for _ in range(more)]
+                ends = list(dict.fromkeys(ends))
+            state["it"] += len(ends)
+            cand = _siblings(model, paths, a, seq, k, ends) if len(ends) > 1 else \
+                candidates(model, paths, a, seq, kind, k, l, drop_head=reuse)
             improved = False
             if cand is not None:
                 full, lengths, head = cand
@@ -531,7 +571,7 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
                     history.append((time.monotonic() - t0, state["it"], float(shown)))
                     if on_improvement is not None:
                         on_improvement(a, new, float(shown))
-            fails[a] = 0 if improved else fails[a] + 1
+            fails[a] = 0 if improved else fails[a] + len(ends)
             if fails[a] >= patience:
                 break
             if progress is not None and elapsed - state["last_report"] > 0.25:
@@ -543,6 +583,66 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
                 shown = total if joint else history[-1][2]
                 report(progress, frac, f"iteration {state['it']}, cost {shown:.4g}")
         a += 1
+
+
+def _siblings(model, paths, a, seq, k, ends):
+    """Middle-move candidates from step ``k`` of a fixed-start actor to each of ``ends``, without the head.
+
+    The same rows as :func:`candidates` (``drop_head=True``) gives for each end,
+    stacked in the order of ``ends`` (a row that two ends both give comes once),
+    built together: ``F(s_k)`` and its paths once, one assembly for all.
+    Returns ``(rows, lengths, k)`` or ``None``.
+    """
+    m = model.models[a]
+    n = len(seq)
+    sets = [paths.for_frames(a, np.arange(k, l + 1) + m.spec.anchor_frame) for l in ends]
+    if any(ps is not sets[0] for ps in sets):
+        # Some pieces lie mostly under a frame constraint's window and some not: their
+        # candidates come from different path sets, so they are built one end at a time.
+        return _stack([candidates(model, paths, a, seq, "middle", k, l, drop_head=True) for l in ends], k)
+    ps = sets[0]
+    ft, _ = ps.forward(seq[k])
+    fv = np.nonzero(ft >= 0)[0]
+    firsts, backs, blens, tails = [], [], [], []
+    for l in ends:
+        bt, _ = ps.backward(seq[l])
+        bv = np.nonzero(bt >= 0)[0]
+        _, fi, bi = np.intersect1d(ft[fv], bt[bv], assume_unique=True, return_indices=True)
+        if fi.size == 0:
+            continue
+        bp, bl = ps.backward_paths(seq[l], bv[bi])
+        firsts.append(fv[fi])
+        backs.append(bp[:, 1:])
+        blens.append(bl - 1)
+        tails.append(np.full(fi.size, l + 1))
+    if not firsts:
+        return None
+    fp, fl = ps.forward_paths(seq[k], np.concatenate(firsts))
+    back = np.full((len(fp), max(b.shape[1] for b in backs)), -1, np.int64)
+    at = 0
+    for b in backs:
+        back[at:at + len(b), :b.shape[1]] = b
+        at += len(b)
+    # The tail after each row's end, a per-row slice of the current sequence.
+    start = np.concatenate(tails)
+    tl = n - start
+    cols = np.arange(max(int(tl.max()), 0))[None, :]
+    tail = np.where(cols < tl[:, None], seq[np.minimum(start[:, None] + cols, n - 1)], -1)
+    rows, lengths = assemble_rows([(fp, fl), (back, np.concatenate(blens)), (tail, tl)])
+    return _finish(model, paths, a, rows, lengths, k)
+
+
+def _stack(found, head):
+    found = [c for c in found if c is not None]
+    if not found:
+        return None
+    rows = np.full((sum(len(c[1]) for c in found), max(c[0].shape[1] for c in found)), -1, np.int64)
+    at = 0
+    for part, _, _ in found:
+        rows[at:at + len(part), :part.shape[1]] = part
+        at += len(part)
+    rows, lengths = _unique_rows(rows, np.concatenate([c[1] for c in found]))
+    return rows, lengths, head
 
 
 def _coupled(model, a, b):

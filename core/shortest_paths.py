@@ -66,16 +66,27 @@ class TransitionGraph:
         rows = np.repeat(np.arange(self.n, dtype=np.int64), np.diff(c.indptr))
         self._keys = rows * self.n + c.indices.astype(np.int64)
         self._vals = c.data
+        # Most pairs of a sequence are i -> i + 1 (a run of the footage played on):
+        # their costs are kept in a table, the binary search is for the others.
+        ahead = np.arange(max(self.n - 1, 0), dtype=np.int64)
+        self._next = np.append(self._search(ahead, ahead + 1), np.inf)
 
-    def pair_costs(self, i, j):
-        """Costs ``C[i, j]`` for arrays of pairs; ``inf`` where there is no transition."""
-        i = np.asarray(i, np.int64)
-        j = np.asarray(j, np.int64)
+    def _search(self, i, j):
         key = i * self.n + j
         pos = np.searchsorted(self._keys, key)
         pos = np.minimum(pos, len(self._keys) - 1)
         found = (self._keys[pos] == key) if len(self._keys) else np.zeros(key.shape, bool)
         return np.where(found, self._vals[pos] if len(self._vals) else 0.0, np.inf)
+
+    def pair_costs(self, i, j):
+        """Costs ``C[i, j]`` for arrays of pairs; ``inf`` where there is no transition."""
+        i, j = np.broadcast_arrays(np.asarray(i, np.int64), np.asarray(j, np.int64))
+        step = j == i + 1
+        out = np.where(step, self._next[np.where(step, i, -1)], 0.0)
+        other = ~step
+        if other.any():
+            out[other] = self._search(i[other], j[other])
+        return out
 
     def with_node_penalty(self, penalty):
         """A graph whose edge ``i -> j`` costs ``C[i, j] + penalty[j]``."""

@@ -12,7 +12,7 @@ from core.control_costs import Batch, CostModel, polyline_distance
 from core.library import load_library
 from core.library_writer import LibraryWriter
 from core.motion import held_index, positions, step_frames
-from core.optimize import ApproxPaths, candidates, part_batch, random_sequence, _move
+from core.optimize import ApproxPaths, _move, _siblings, candidates, part_batch, random_sequence
 from core.shortest_paths import TransitionGraph, load_or_compute_paths
 from core.spec import parse_spec
 from core.transition_store import load_transitions, save_transitions
@@ -276,3 +276,39 @@ def test_changed_part_scores_equal_full_scores(motion):
             b = int(np.argmin(whole))
             model.set_sequence(0, full[b, :lengths[b]])
         assert tested >= 10
+
+
+@pytest.mark.parametrize("frame_window", [None, [0, 17]])
+def test_sibling_moves_score_as_separate_moves(motion, frame_window):
+    """Middle pieces of several lengths from one step, scored in one batch, cost what each scores alone.
+
+    With a frame constraint over steps 0-16 the shorter pieces (mostly inside it)
+    come from other path sets than the longest.
+    """
+    costs, _ = load_transitions(motion)
+    graph = TransitionGraph(costs)
+    ps = load_or_compute_paths(motion, graph.with_node_penalty(np.full(len(motion), 0.05)), 60, use_cache=False)
+    extra = [] if frame_window is None else [{"type": "frame", "actor": "h", "tag": "standing",
+                                              "window": frame_window}]
+    data = {"actors": [{"name": "h", "start": [0, 0], "length": 80, "min_length": 50, "max_length": 100}],
+            "constraints": [{"type": "path", "actor": "h", "points": [[0, 0], [0.5, 0], [0.5, 0.5]]},
+                            {"type": "speed", "actor": "h", "strength": 0.5}] + extra}
+    model = CostModel(parse_spec(data, fps=30.0, library_tags=[set(motion.tags)]), [motion], [graph])
+    paths = ApproxPaths(model, {0: ps}, 60)
+    rng = np.random.default_rng(2)
+    model.set_sequence(0, random_sequence(model.models[0], 80, rng))
+    seq = model.world.seqs[0]
+    k, ends = 10, [14, 20, 33]
+    rows, lengths, head = _siblings(model, paths, 0, seq, k, ends)
+    assert head == k
+    got = model.actor_costs(0, part_batch(model, 0, seq, "middle", k, ends[0], rows, lengths, head))
+    got = {tuple(r[:n]): c for r, n, c in zip(rows, lengths, got)}
+    assert len(got) == len(rows)  # each row once
+    want = {}
+    for l in ends:
+        full, ln, _ = candidates(model, paths, 0, seq, "middle", k, l)
+        assert np.all(full[:, :k] == seq[:k])
+        costs = model.actor_costs(0, Batch(model.models[0], full, ln))
+        want.update({tuple(r[k:n]): c for r, n, c in zip(full, ln, costs)})
+    assert set(got) == set(want) and len(want) > 20
+    assert_allclose([got[r] for r in want], list(want.values()), rtol=1e-9, atol=1e-7)

@@ -95,6 +95,28 @@ def test_replacement_beats_its_beam_initialisation(lib):
     assert hist[-1] < hist[0]
 
 
+def test_failed_tries_grow_into_sibling_batches(lib, monkeypatch):
+    # After runs of failures, middle pieces of several lengths from one step are scored
+    # together; what they keep must still be what the total says.
+    import core.optimize as op
+    sizes = []
+    real = op._siblings
+
+    def spy(model, paths, a, seq, k, ends):
+        sizes.append(len(ends))
+        return real(model, paths, a, seq, k, ends)
+
+    monkeypatch.setattr(op, "_siblings", spy)
+    data = dict(SPEC, optimizer={"patience": 300, "n_nearest": 60, "init": "beam"})
+    res = solve_animation(_spec(lib, data), [lib])
+    assert sizes and max(sizes) >= 4
+    hist = np.array([h[2] for h in res.history])
+    assert np.all(np.diff(hist[:-1]) < 0)
+    assert hist[-1] == pytest.approx(hist[-2], rel=1e-9)  # the running total matches a recount
+    assert res.stats["stopped"] == "patience"
+    _valid(lib, res.sequences[0])
+
+
 def test_restarts_end_when_they_stop_paying(lib):
     # With time left every run converged, so random restarts follow; three in a row
     # that do not beat the best by 1% end the solve long before its limit.
