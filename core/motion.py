@@ -48,25 +48,30 @@ def positions(seqs, lengths, displacement, anchor, fixed="start"):
     seqs = np.asarray(seqs)
     lengths = np.asarray(lengths, np.int64)
     c, width = seqs.shape
+    disp = np.asarray(displacement, np.float64)
     cols = np.arange(width)[None, :]
     mask = cols < lengths[:, None]
-    v = np.asarray(displacement, np.float64)[np.where(mask, seqs, 0)]
-    v[~mask] = 0.0
+    idx = np.where(mask, seqs, 0)
+    # Laid out (C, 2, L) and returned as (C, L, 2) views: the sums run along
+    # contiguous memory, and x and y per step are contiguous for the costs.
+    v = np.empty((c, 2, width))
+    for k in range(2):
+        v[:, k] = np.where(mask, np.take(disp[:, k], idx), 0.0)
     # p_t = p_0 + sum_{u < t} v_u (exclusive cumulative sum). Leaving out the last
     # step's velocity too makes every step past the end hold the last position.
-    run = np.where((cols < lengths[:, None] - 1)[:, :, None], v, 0.0)
-    p = np.empty_like(v)
-    p[:, 0] = 0.0
-    np.cumsum(run[:, :-1], axis=1, out=p[:, 1:])
+    run = np.where((cols < lengths[:, None] - 1)[:, None, :], v, 0.0)
+    p = np.empty((c, 2, width))
+    p[:, :, 0] = 0.0
+    np.cumsum(run[:, :, :-1], axis=2, out=p[:, :, 1:])
     anchor = np.broadcast_to(np.asarray(anchor, np.float64), (c, 2))
     if fixed == "start":
-        p += anchor[:, None, :]
+        p += anchor[:, :, None]
     elif fixed == "end":
-        last = p[np.arange(c), np.maximum(lengths - 1, 0)]
-        p += (anchor - last)[:, None, :]
+        last = p[np.arange(c), :, np.maximum(lengths - 1, 0)]
+        p += (anchor - last)[:, :, None]
     else:
         raise ValueError(f"fixed must be 'start' or 'end', got {fixed!r}")
-    return p, v
+    return p.transpose(0, 2, 1), v.transpose(0, 2, 1)
 
 
 def step_frames(lengths, width, anchor_frame, fixed="start"):
