@@ -45,7 +45,8 @@ __all__ = ["PathSets", "TransitionGraph", "compute_rows", "estimate_limit", "loa
 
 _CACHE_VERSION = 1
 _NAMES = ("targets", "dist", "parent")
-# Rows whose paths are kept built, per direction (a row is N x path length int32).
+# Rows whose paths are kept built, per direction (a row is N x path length int32: about
+# 24 KB at N = 200, so at most about 12 MB a direction).
 _TABLES = 512
 
 
