@@ -162,9 +162,10 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         if opt["time_limit"] is not None:
             now = time.monotonic() - t0
             remaining = max(opt["time_limit"] - now, 0.0) / (len(kinds) - j)
-            # Progress follows the clock, never backwards (a run may end before its share).
+            # Progress follows the clock, never backwards (a run may end before its share),
+            # and keeps a tenth back: restarts may follow a run that ends early.
             lo = max(0.2 + 0.8 * min(now / opt["time_limit"], 1.0), hi)
-            hi = max(0.2 + 0.8 * min((now + remaining) / opt["time_limit"], 1.0), lo)
+            hi = lo + 0.9 * max(0.2 + 0.8 * min((now + remaining) / opt["time_limit"], 1.0) - lo, 0.0)
         else:
             # A share of what is left, keeping one back: runs may be added (wider starts).
             lo = hi

@@ -121,8 +121,13 @@ def test_restarts_end_when_they_stop_paying(lib):
     # With time left every run converged, so random restarts follow; three in a row
     # that do not beat the best by 1% end the solve long before its limit.
     data = dict(SPEC, optimizer={"patience": 40, "n_nearest": 60, "init": "both", "time_limit": 300})
-    res = solve_animation(_spec(lib, data), [lib])
+    seen = []
+    res = solve_animation(_spec(lib, data), [lib], progress=lambda f, m: seen.append((f, m)))
     runs = res.stats["runs"]
+    # The bar never goes back and does not sit at 100% while restarts still run.
+    fr = [f for f, _ in seen]
+    assert np.all(np.diff(fr) >= 0) and fr[-1] == 1.0
+    assert max(f for f, m in seen if m.startswith("run ")) < 1.0
     assert res.stats["elapsed_s"] < 300 and all(r["stopped"] == "patience" for r in runs)
     assert [r["init"] for r in runs[:2]] == ["beam", "random"] and len(runs) >= 4
     best_before = min(r["total"] for r in runs[:-3])
