@@ -413,10 +413,13 @@ class PathTerm(_Term):
             hi = np.clip(w1 - batch.first, 0, batch.lengths)
         nseg = len(self.len)
         t = np.arange(width)
-        act = (t[None, :] >= lo[:, None]) & (t[None, :] < hi[:, None])
+        if self.spec.window is None:
+            act = batch.mask
+        else:
+            act = (t[None, :] >= lo[:, None]) & (t[None, :] < hi[:, None])
         p = batch.p
         px, py = p[..., 0], p[..., 1]
-        seg = np.full((c, width), seg0, np.int64)
+        seg = None
         if seg0 < nseg - 1:
             # Rows that passed every segment so far, and only the steps from the
             # earliest of their passing steps on: later segments get cheaper.
@@ -467,7 +470,10 @@ class PathTerm(_Term):
                     first = first[hit]
                 tau[rows] = first
                 inc[rows, first] += 1
-            seg += np.cumsum(inc[:, :width], axis=1)
+            seg = np.cumsum(inc[:, :width], axis=1)
+            seg += seg0
+        if seg is None:
+            seg = np.full((c, width), seg0, np.int64)
         f = np.where(batch.mask, batch.seqs, 0)
         da = np.abs(wrap_angle(self.heading[f] - self.ang[seg]))
         # A still sprite has no direction of motion, so no angle cost.
