@@ -17,10 +17,10 @@ continuation, so fixed-length actors get the same variety of moves.
 The approximating cost ``C^`` that defines ``F``, ``B`` and ``S*`` is the
 smoothness cost, plus the speed preference for actors that have one, plus an
 actor's frame constraint when most of the replaced steps lie in its window
-(Section 6.1). After a run of failed tries, a middle move of a fixed-start
-actor brings siblings: pieces of other lengths from the same ``k``, scored in
-the same batch (they share the head, so the batch costs little more than one
-move's), each counted as a try. Several actors are optimized in turns of ``turn`` tries each,
+(Section 6.1). After a run of failed tries, a middle move brings siblings:
+pieces of other lengths from the same ``k`` (fixed start) or to the same ``l``
+(fixed end), scored in the same batch (they share the head or the tail, so the
+batch costs little more than one move's), each counted as a try. Several actors are optimized in turns of ``turn`` tries each,
 the others held fixed. The search ends when every actor has failed
 ``patience`` tries in a row, after ``max_iterations`` tries, or at
 ``time_limit``; only the time limit makes results depend on machine speed.
@@ -532,19 +532,27 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
             seq = seqs[a]
             n = len(seq)
             kind, k, l = _move(rng, n, allow_start, allow_end, free)
-            ends = [l]
-            if kind == "middle" and k > 0 and reuse and m.spec.fixed == "start":
+            starts, ends = [k], [l]
+            shared = k > 0 if m.spec.fixed == "start" else l > 0
+            if kind == "middle" and reuse and shared:
                 # Near a local minimum nearly every try fails, and scoring a batch costs
                 # little more than its first row: after a run of failures, middle pieces
-                # of more lengths from the same k (one shared head) are scored together.
+                # of more lengths are scored together, from the same k (one shared head,
+                # fixed start) or to the same l (one shared tail, fixed end).
                 more = min(int(fails[a]) // _SIBLING_AFTER, _SIBLINGS - 1)
                 if max_iterations is not None:
                     more = min(more, max_iterations - state["it"] - 1)
-                ends += [min(k + max(_gap(rng, n), 1), n - 1) for _ in range(more)]
-                ends = list(dict.fromkeys(ends))
-            state["it"] += len(ends)
-            cand = _siblings(model, paths, a, seq, k, ends) if len(ends) > 1 else \
-                candidates(model, paths, a, seq, kind, k, l, drop_head=reuse)
+                if m.spec.fixed == "start":
+                    ends = list(dict.fromkeys(ends + [min(k + max(_gap(rng, n), 1), n - 1) for _ in range(more)]))
+                else:
+                    starts = list(dict.fromkeys(starts + [max(l - max(_gap(rng, n), 1), 0) for _ in range(more)]))
+            state["it"] += len(starts) + len(ends) - 1
+            if len(ends) > 1:
+                cand = _siblings(model, paths, a, seq, k, ends)
+            elif len(starts) > 1:
+                cand = _stack([candidates(model, paths, a, seq, "middle", s, l) for s in starts], 0)
+            else:
+                cand = candidates(model, paths, a, seq, kind, k, l, drop_head=reuse)
             improved = False
             if cand is not None:
                 full, lengths, head = cand
@@ -571,7 +579,7 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
                     history.append((time.monotonic() - t0, state["it"], float(shown)))
                     if on_improvement is not None:
                         on_improvement(a, new, float(shown))
-            fails[a] = 0 if improved else fails[a] + len(ends)
+            fails[a] = 0 if improved else fails[a] + len(starts) + len(ends) - 1
             if fails[a] >= patience:
                 break
             if progress is not None and elapsed - state["last_report"] > 0.25:
@@ -633,6 +641,7 @@ def _siblings(model, paths, a, seq, k, ends):
 
 
 def _stack(found, head):
+    """Candidate row sets stacked into one (each row once), with their common ``head``; ``None`` if all are."""
     found = [c for c in found if c is not None]
     if not found:
         return None

@@ -12,7 +12,7 @@ from core.control_costs import Batch, CostModel, polyline_distance
 from core.library import load_library
 from core.library_writer import LibraryWriter
 from core.motion import held_index, positions, step_frames
-from core.optimize import ApproxPaths, _move, _siblings, candidates, part_batch, random_sequence
+from core.optimize import ApproxPaths, _move, _siblings, _stack, candidates, part_batch, random_sequence
 from core.shortest_paths import TransitionGraph, load_or_compute_paths
 from core.spec import parse_spec
 from core.transition_store import load_transitions, save_transitions
@@ -310,5 +310,35 @@ def test_sibling_moves_score_as_separate_moves(motion, frame_window):
         assert np.all(full[:, :k] == seq[:k])
         costs = model.actor_costs(0, Batch(model.models[0], full, ln))
         want.update({tuple(r[k:n]): c for r, n, c in zip(full, ln, costs)})
+    assert set(got) == set(want) and len(want) > 20
+    assert_allclose([got[r] for r in want], list(want.values()), rtol=1e-9, atol=1e-7)
+
+
+def test_fixed_end_siblings_score_as_separate_moves(motion):
+    """Middle pieces of several lengths into one step of a fixed-end actor share its tail: one batch."""
+    costs, _ = load_transitions(motion)
+    graph = TransitionGraph(costs)
+    ps = load_or_compute_paths(motion, graph.with_node_penalty(np.full(len(motion), 0.05)), 60, use_cache=False)
+    data = {"actors": [{"name": "f", "end": [0.5, 0.5], "length": 80, "min_length": 50, "max_length": 100}],
+            "constraints": [{"type": "location", "actor": "f", "target": [0, 0], "window": [0, 10]},
+                            {"type": "speed", "actor": "f", "strength": 0.5}]}
+    model = CostModel(parse_spec(data, fps=30.0), [motion], [graph])
+    paths = ApproxPaths(model, {0: ps}, 60)
+    model.set_sequence(0, random_sequence(model.models[0], 80, np.random.default_rng(3)))
+    seq = model.world.seqs[0]
+    l, starts = 60, [52, 41, 20]
+    assert model.reusable(0)
+    found = [candidates(model, paths, 0, seq, "middle", k, l) for k in starts]
+    rows, lengths, head = _stack(found, 0)
+    got = model.actor_costs(0, part_batch(model, 0, seq, "middle", starts[0], l, rows, lengths))
+    got = {tuple(r[:n]): c for r, n, c in zip(rows, lengths, got)}
+    assert head == 0 and len(got) == len(rows)
+    found = [c for c in found if c is not None]
+    assert len(found) >= 2
+    want = {}
+    for full, ln, _ in found:
+        assert np.all(full[np.arange(len(full))[:, None], ln[:, None] - 80 + l + np.arange(80 - l)] == seq[l:])
+        costs = model.actor_costs(0, Batch(model.models[0], full, ln))
+        want.update({tuple(r[:n]): c for r, n, c in zip(full, ln, costs)})
     assert set(got) == set(want) and len(want) > 20
     assert_allclose([got[r] for r in want], list(want.values()), rtol=1e-9, atol=1e-7)

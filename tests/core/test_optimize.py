@@ -95,19 +95,23 @@ def test_replacement_beats_its_beam_initialisation(lib):
     assert hist[-1] < hist[0]
 
 
-def test_failed_tries_grow_into_sibling_batches(lib, monkeypatch):
-    # After runs of failures, middle pieces of several lengths from one step are scored
-    # together; what they keep must still be what the total says.
+@pytest.mark.parametrize("fixed", ["start", "end"])
+def test_failed_tries_grow_into_sibling_batches(lib, monkeypatch, fixed):
+    # After runs of failures, middle pieces of several lengths sharing a head (fixed
+    # start) or a tail (fixed end) are scored together; what they keep must still be
+    # what the total says.
     import core.optimize as op
     sizes = []
-    real = op._siblings
+    name = "_siblings" if fixed == "start" else "_stack"
+    real = getattr(op, name)
 
-    def spy(model, paths, a, seq, k, ends):
-        sizes.append(len(ends))
-        return real(model, paths, a, seq, k, ends)
+    def spy(*args):
+        sizes.append(len(args[-1]) if fixed == "start" else len(args[0]))
+        return real(*args)
 
-    monkeypatch.setattr(op, "_siblings", spy)
-    data = dict(SPEC, optimizer={"patience": 300, "n_nearest": 60, "init": "beam"})
+    monkeypatch.setattr(op, name, spy)
+    actor = {"name": "hamster", fixed: [0.0, 0.0], "length": 3}
+    data = dict(SPEC, actors=[actor], optimizer={"patience": 300, "n_nearest": 60, "init": "beam"})
     res = solve_animation(_spec(lib, data), [lib])
     assert sizes and max(sizes) >= 4
     hist = np.array([h[2] for h in res.history])
