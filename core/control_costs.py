@@ -419,8 +419,9 @@ class PathTerm(_Term):
             act = (t[None, :] >= lo[:, None]) & (t[None, :] < hi[:, None])
         p = batch.p
         px, py = p[..., 0], p[..., 1]
-        seg = None
-        if seg0 < nseg - 1:
+        if seg0 >= nseg - 1:
+            seg = np.full((c, width), seg0, np.int64)  # on the last segment: nothing to track
+        else:
             # Rows that passed every segment so far, and only the steps from the
             # earliest of their passing steps on: later segments get cheaper.
             # Nearly every row passes the next segment within a few steps of the
@@ -472,8 +473,6 @@ class PathTerm(_Term):
                 inc[rows, first] += 1
             seg = np.cumsum(inc[:, :width], axis=1)
             seg += seg0
-        if seg is None:
-            seg = np.full((c, width), seg0, np.int64)
         f = np.where(batch.mask, batch.seqs, 0)
         da = np.abs(wrap_angle(self.heading[f] - self.ang[seg]))
         # A still sprite has no direction of motion, so no angle cost.

@@ -49,8 +49,7 @@ def positions(seqs, lengths, displacement, anchor, fixed="start"):
     lengths = np.asarray(lengths, np.int64)
     c, width = seqs.shape
     disp = np.asarray(displacement, np.float64)
-    cols = np.arange(width)[None, :]
-    mask = cols < lengths[:, None]
+    mask = padded_mask(lengths, width)
     idx = np.where(mask, seqs, 0)
     # Laid out (C, 2, L) and returned as (C, L, 2) views: the sums run along
     # contiguous memory, and x and y per step are contiguous for the costs.
@@ -59,7 +58,7 @@ def positions(seqs, lengths, displacement, anchor, fixed="start"):
         v[:, k] = np.where(mask, np.take(disp[:, k], idx), 0.0)
     # p_t = p_0 + sum_{u < t} v_u (exclusive cumulative sum). Leaving out the last
     # step's velocity too makes every step past the end hold the last position.
-    run = np.where((cols < lengths[:, None] - 1)[:, None, :], v, 0.0)
+    run = np.where(padded_mask(lengths - 1, width)[:, None, :], v, 0.0)
     p = np.empty((c, 2, width))
     p[:, :, 0] = 0.0
     np.cumsum(run[:, :, :-1], axis=2, out=p[:, :, 1:])

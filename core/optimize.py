@@ -626,11 +626,7 @@ def _siblings(model, paths, a, seq, k, ends):
     if not firsts:
         return None
     fp, fl = ps.forward_paths(seq[k], np.concatenate(firsts))
-    back = np.full((len(fp), max(b.shape[1] for b in backs)), -1, np.int64)
-    at = 0
-    for b in backs:
-        back[at:at + len(b), :b.shape[1]] = b
-        at += len(b)
+    back = _pad_rows(backs)
     # The tail after each row's end, a per-row slice of the current sequence.
     start = np.concatenate(tails)
     tl = n - start
@@ -645,13 +641,18 @@ def _stack(found, head):
     found = [c for c in found if c is not None]
     if not found:
         return None
-    rows = np.full((sum(len(c[1]) for c in found), max(c[0].shape[1] for c in found)), -1, np.int64)
-    at = 0
-    for part, _, _ in found:
-        rows[at:at + len(part), :part.shape[1]] = part
-        at += len(part)
-    rows, lengths = _unique_rows(rows, np.concatenate([c[1] for c in found]))
+    rows, lengths = _unique_rows(_pad_rows([c[0] for c in found]), np.concatenate([c[1] for c in found]))
     return rows, lengths, head
+
+
+def _pad_rows(arrays):
+    """2-D arrays of rows one under the other, padded with -1 to the widest."""
+    out = np.full((sum(len(x) for x in arrays), max(x.shape[1] for x in arrays)), -1, np.int64)
+    at = 0
+    for x in arrays:
+        out[at:at + len(x), :x.shape[1]] = x
+        at += len(x)
+    return out
 
 
 def _coupled(model, a, b):
