@@ -1,46 +1,250 @@
-"""Scene and WindowManager properties of the add-on.
+"""Every PropertyGroup of the add-on, and where each one hangs.
 
-Persistent data (libraries listed on the scene, actor settings) lives on the
-Scene so it is saved in the .blend and takes part in undo; transient state
-(a running job's progress) lives on the WindowManager.
+Persistent data lives on the Scene and on Objects, so it is saved in the .blend
+and takes part in undo:
+
+- ``Scene.video_sprites`` (:class:`VSPRITES_PG_scene`): the sprite libraries,
+  solve settings, and the last solve's cost breakdown for the panel.
+- ``Object.video_sprites_actor`` (:class:`VSPRITES_PG_actor`): an actor's
+  settings and its list of constraints (:class:`VSPRITES_PG_constraint`).
+
+Transient state lives on the WindowManager and is not saved:
+
+- ``WindowManager.video_sprites_job``: the running job's progress.
+- ``WindowManager.video_sprites_transitions``: the last Find Transitions
+  result and the labelling session.
+- ``WindowManager.video_sprites_browser``: the sprite browser of the tagging
+  tool.
+
+Times an artist types are in scene frames unless the name says seconds.
+Positions are metres on the ground plane (Blender's world XY, Z up).
 """
 
 import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
+
+
+def _is_actor(self, obj):
+    return getattr(obj, "video_sprites_actor", None) is not None and obj.video_sprites_actor.is_actor
+
+
+def _is_curve(self, obj):
+    return obj.type == "CURVE"
+
+
+def _browser_changed(self, context):
+    # The browser image follows the slider; the scene layer owns the pixels.
+    from .scene import browser
+
+    browser.show_sprite(context, self)
 
 
 class VSPRITES_PG_library(bpy.types.PropertyGroup):
-    """A sprite library on disk, listed on the scene."""
+    """A sprite library on disk, listed on the scene (``name`` is how actors refer to it)."""
 
-    name: bpy.props.StringProperty(name="Name")
-    path: bpy.props.StringProperty(name="Path", subtype="DIR_PATH")
-    count: bpy.props.IntProperty(name="Sprites", min=0)
+    name: StringProperty(name="Name")
+    path: StringProperty(name="Path", subtype="DIR_PATH",
+                         description="The library folder; relative to the .blend (//) once it is saved")
+    count: IntProperty(name="Sprites", min=0)
+
+
+CONSTRAINT_KINDS = (
+    ("PATH", "Path", "Walk along a curve object (eq. 8)", "CURVE_BEZCURVE", 0),
+    ("LOCATION", "Location", "Be at an object or a point (eq. 7)", "EMPTY_AXIS", 1),
+    ("AVOID", "Avoid", "Keep a minimum distance from other actors (eq. 9)", "MOD_PHYSICS", 2),
+    ("FOLLOW", "Follow", "Keep an offset from a leader actor (formation)", "CON_FOLLOWPATH", 3),
+    ("POSE", "Pose", "Show sprites of a tag group over a window (eq. 10)", "ARMATURE_DATA", 4),
+    ("LENGTH", "Length", "Penalize sequences shorter than a minimum", "TIME", 5),
+    ("SPEED", "Speed", "Prefer fast sprites", "FORCE_FORCE", 6),
+)
+
+
+class VSPRITES_PG_constraint(bpy.types.PropertyGroup):
+    """One constraint of an actor. Which fields apply depends on ``kind``.
+
+    ``uid`` is stable for the constraint's life and goes into the exported
+    spec as the constraint's ``id``, so a cost row points back to it.
+    """
+
+    name: StringProperty(name="Name")
+    uid: StringProperty(name="Id", options={"HIDDEN"})
+    kind: EnumProperty(name="Type", items=CONSTRAINT_KINDS, default="PATH")
+    enabled: BoolProperty(name="Enabled", default=True)
+
+    strength: FloatProperty(name="Strength", default=10.0, min=0.0, soft_max=10000.0,
+                            description="Weight of this constraint's cost")
+    angle_strength: FloatProperty(name="Angle", default=1.0, min=0.0, description="Weight of heading along the path")
+    distance_strength: FloatProperty(name="Distance", default=1000.0, min=0.0,
+                                     description="Weight of the distance from the path")
+    remaining_strength: FloatProperty(name="Remaining", default=1000.0, min=0.0,
+                                      description="Weight of the path left unwalked at the end")
+    tolerance: FloatProperty(name="Tolerance", default=0.1, min=0.001, unit="LENGTH",
+                             description="Distance within which the constraint counts as met")
+
+    window_mode: EnumProperty(name="Window", default="NONE", items=(
+        ("NONE", "Whole Actor", "The actor's whole frame range"),
+        ("RANGE", "Frame Range", "From a start frame to an end frame (exclusive)"),
+        ("MARKER", "Marker", "From a timeline marker, for a duration"),
+    ))
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=100, description="First frame after the window")
+    marker: StringProperty(name="Marker", description="Timeline marker where the window opens")
+    duration: FloatProperty(name="Duration", default=1.0, min=0.0, unit="TIME_ABSOLUTE",
+                            description="Length of the window after the marker, in seconds")
+
+    # PATH
+    curve: PointerProperty(name="Curve", type=bpy.types.Object, poll=_is_curve,
+                           description="Curve object (Bezier, NURBS or poly), projected onto the ground")
+    # LOCATION
+    target_mode: EnumProperty(name="Target", default="OBJECT", items=(
+        ("OBJECT", "Object", "An empty or any object; its world position per frame is the target"),
+        ("POINT", "Point", "A fixed point at one frame"),
+    ))
+    target: PointerProperty(name="Object", type=bpy.types.Object)
+    point: FloatVectorProperty(name="Point", size=2, unit="LENGTH")
+    at_frame: IntProperty(name="At Frame", default=1)
+    # AVOID
+    avoid_mode: EnumProperty(name="Avoid", default="ACTOR", items=(
+        ("ACTOR", "Actor", "Another actor"),
+        ("COLLECTION", "Collection", "Every actor in a collection"),
+    ))
+    other: PointerProperty(name="Actor", type=bpy.types.Object, poll=_is_actor)
+    collection: PointerProperty(name="Collection", type=bpy.types.Collection)
+    d_min: FloatProperty(name="Min Distance", default=0.3, min=0.001, unit="LENGTH")
+    # FOLLOW
+    leader: PointerProperty(name="Leader", type=bpy.types.Object, poll=_is_actor)
+    offset: FloatVectorProperty(name="Offset", size=2, default=(0.0, 0.4), unit="LENGTH")
+    offset_frame: EnumProperty(name="Offset In", default="WORLD", items=(
+        ("WORLD", "World", "The offset is in world X and Y"),
+        ("HEADING", "Heading", "X ahead of the leader, Y to its left"),
+    ))
+    # POSE
+    tag: StringProperty(name="Tag", description="Tag group of the actor's library")
+    min_fraction: FloatProperty(name="Min Fraction", default=0.9, min=0.0, max=1.0, subtype="FACTOR")
+    # LENGTH
+    min_length: IntProperty(name="Min Length", default=100, min=1, description="Frames")
+    # SPEED
+    reference_speed: FloatProperty(name="Reference Speed", default=0.0, min=0.0, unit="VELOCITY",
+                                   description="Speed that costs nothing; 0 takes the library's fast sprites")
+
+
+class VSPRITES_PG_actor(bpy.types.PropertyGroup):
+    """A sprite actor's settings, on its plane object."""
+
+    is_actor: BoolProperty(name="Sprite Actor", default=False)
+    library: StringProperty(name="Library", description="Name of a sprite library listed on the scene")
+    # The object's own location is the anchor: where the actor starts (START) or ends (END).
+    # A solve animates delta_location, so moving the object moves the anchor.
+    fixed: EnumProperty(name="Fixed", default="START", items=(
+        ("START", "Start", "Starts where the object stands at the start frame"),
+        ("END", "End", "Free start; ends where the object stands at the end frame"),
+    ))
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=250, description="Last frame (inclusive)")
+    min_length: IntProperty(name="Min Length", default=0, min=0, description="Frames; 0 is the start-end length")
+    max_length: IntProperty(name="Max Length", default=0, min=0, description="Frames; 0 is the start-end length")
+    smoothness: FloatProperty(name="Smoothness", default=1.0, min=0.0, description="Weight of the transition cost")
+    constraints: CollectionProperty(type=VSPRITES_PG_constraint)
+    active_constraint: IntProperty(name="Active Constraint", default=0, min=0)
+    # Shown sprite; keyframed (constant) by a solve, read by the viewport preview.
+    sprite: IntProperty(name="Sprite", default=0, min=0)
+    solved: BoolProperty(name="Solved", default=False)
+
+
+class VSPRITES_PG_cost(bpy.types.PropertyGroup):
+    """One row of the last solve's cost breakdown."""
+
+    name: StringProperty(name="Constraint")
+    kind: StringProperty(name="Type")
+    uid: StringProperty(name="Id")
+    actors: StringProperty(name="Actors")
+    cost: FloatProperty(name="Cost")
+    unmet: BoolProperty(name="Unmet")
+    reason: StringProperty(name="Why")
 
 
 class VSPRITES_PG_scene(bpy.types.PropertyGroup):
-    libraries: bpy.props.CollectionProperty(type=VSPRITES_PG_library)
-    active_library: bpy.props.IntProperty(name="Active Library", default=0, min=0)
+    libraries: CollectionProperty(type=VSPRITES_PG_library)
+    active_library: IntProperty(name="Active Library", default=0, min=0)
+    # solve settings
+    seed: IntProperty(name="Seed", default=0, min=0)
+    time_limit: FloatProperty(name="Time Limit", default=0.0, min=0.0, unit="TIME_ABSOLUTE",
+                              description="Seconds to optimize; 0 runs until the solution stops improving")
+    selected_only: BoolProperty(name="Selected Only", default=False,
+                                description="Solve the selected actors; the others keep their solution")
+    # last solve
+    costs: CollectionProperty(type=VSPRITES_PG_cost)
+    active_cost: IntProperty(default=0)
+    total_cost: FloatProperty(name="Total Cost", default=-1.0)
+    solve_stopped: StringProperty(name="Stopped")
+    solution_text: StringProperty(name="Solution", description="Text datablock holding the stored solution JSON")
+    convergence_image: StringProperty(name="Convergence", description="Image of the cost history")
 
 
 class VSPRITES_PG_job(bpy.types.PropertyGroup):
     """Transient progress of the running job, shown in the sidebar."""
 
-    running: bpy.props.BoolProperty(default=False)
-    label: bpy.props.StringProperty(default="")
-    progress: bpy.props.FloatProperty(default=0.0, min=0.0, max=1.0, subtype="FACTOR")
+    running: BoolProperty(default=False)
+    label: StringProperty(default="")
+    message: StringProperty(default="")
+    progress: FloatProperty(default=0.0, min=0.0, max=1.0, subtype="FACTOR")
 
 
-_classes = (VSPRITES_PG_library, VSPRITES_PG_scene, VSPRITES_PG_job)
+class VSPRITES_PG_transitions(bpy.types.PropertyGroup):
+    """Last Find Transitions result and the labelling session, for the sidebar."""
+
+    library_path: StringProperty(name="Library")
+    transitions: IntProperty(name="Transitions", default=-1)
+    natural: IntProperty(name="Natural Successors")
+    mean_per_frame: FloatProperty(name="Mean per Frame")
+    frames_with_none: IntProperty(name="Frames with None")
+    stage1_rejection: FloatProperty(name="Stage-1 Rejection", subtype="FACTOR")
+    image_name: StringProperty(name="Structure Image")
+    # labelling session (operators/label_transitions.py)
+    label_library: StringProperty(name="Labelling")
+    label_a: IntProperty(default=-1)
+    label_b: IntProperty(default=-1)
+    label_margin: FloatProperty()
+    label_accepted: IntProperty()
+    label_rejected: IntProperty()
+    label_cv: FloatProperty(default=-1.0)
+    label_message: StringProperty()
 
 
-def register():
-    for cls in _classes:
-        bpy.utils.register_class(cls)
-    bpy.types.Scene.video_sprites = bpy.props.PointerProperty(type=VSPRITES_PG_scene)
-    bpy.types.WindowManager.video_sprites_job = bpy.props.PointerProperty(type=VSPRITES_PG_job)
+class VSPRITES_PG_browser(bpy.types.PropertyGroup):
+    """The sprite browser of the tagging tool (scrub a library, tag a range of it)."""
+
+    library: StringProperty(name="Library", description="Name of the browsed library")
+    sprite: IntProperty(name="Sprite", default=0, min=0, update=_browser_changed,
+                        description="Sprite on show; drag to scrub the library")
+    range_start: IntProperty(name="From", default=0, min=0, description="First source frame to tag")
+    range_end: IntProperty(name="To", default=0, min=0, description="Last source frame to tag (inclusive)")
+    tag: StringProperty(name="Tag", default="standing")
+    image_name: StringProperty(name="Image")
+    source_frame: IntProperty(name="Source Frame", default=-1)
+    tags_here: StringProperty(name="Tags", description="Tags of the sprite on show")
 
 
-def unregister():
-    del bpy.types.WindowManager.video_sprites_job
-    del bpy.types.Scene.video_sprites
-    for cls in reversed(_classes):
-        bpy.utils.unregister_class(cls)
+classes = (VSPRITES_PG_library, VSPRITES_PG_constraint, VSPRITES_PG_actor, VSPRITES_PG_cost, VSPRITES_PG_scene,
+           VSPRITES_PG_job, VSPRITES_PG_transitions, VSPRITES_PG_browser)
+
+#: (type, attribute, PropertyGroup) pointers added after the classes register
+POINTERS = (
+    (bpy.types.Scene, "video_sprites", VSPRITES_PG_scene),
+    (bpy.types.Object, "video_sprites_actor", VSPRITES_PG_actor),
+    (bpy.types.WindowManager, "video_sprites_job", VSPRITES_PG_job),
+    (bpy.types.WindowManager, "video_sprites_transitions", VSPRITES_PG_transitions),
+    (bpy.types.WindowManager, "video_sprites_browser", VSPRITES_PG_browser),
+)
+
+
+def register_pointers():
+    for owner, attr, group in POINTERS:
+        setattr(owner, attr, PointerProperty(type=group))
+
+
+def unregister_pointers():
+    for owner, attr, _ in reversed(POINTERS):
+        if hasattr(owner, attr):
+            delattr(owner, attr)

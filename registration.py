@@ -1,31 +1,29 @@
-"""Class registration for the add-on.
+"""Class registration for the add-on, from one explicit list.
 
-Every module in ``operators/`` and ``panels/`` lists its Blender classes in a
-module-level ``classes`` tuple and may define ``register_extra()`` /
-``unregister_extra()`` for properties, keymaps or handlers. Modules are found
-by name, so adding an operator means adding one file.
+The modules are imported by name, in workflow order, so the import graph
+shows what depends on what: properties first (every PropertyGroup), then one
+module per user action, then the panels. ``register_classes_factory``
+registers them in that order and unregisters in reverse. Besides classes, the
+scene layer's viewport preview installs a frame-change handler and the
+command line is registered with Blender.
 """
-
-import importlib
-import pkgutil
 
 import bpy
 
 from . import cli, properties
+from .operators import (add_actor, constraints, export_spec, find_transitions, import_footage, label_transitions,
+                        libraries, load_solution, solve, tag_sprites)
+from .panels import actor_panel, main_panel, solve_panel, transitions_panel
+from .scene import preview
 
-_PACKAGES = ("operators", "panels")
-_registered = []
+#: every module that contributes classes, in registration order
+MODULES = (import_footage, libraries, find_transitions, label_transitions, tag_sprites, add_actor, constraints,
+           solve, export_spec, load_solution, main_panel, transitions_panel, actor_panel, solve_panel)
+
+CLASSES = tuple(properties.classes) + tuple(cls for mod in MODULES for cls in mod.classes)
+
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(CLASSES)
 _cli_handle = None
-
-
-def _modules():
-    mods = []
-    for pkg_name in _PACKAGES:
-        pkg = importlib.import_module(f".{pkg_name}", __package__)
-        for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda m: m.name):
-            if not info.name.startswith("_"):
-                mods.append(importlib.import_module(f".{pkg_name}.{info.name}", __package__))
-    return mods
 
 
 def _cli_handler(argv):
@@ -34,13 +32,9 @@ def _cli_handler(argv):
 
 def register():
     global _cli_handle
-    properties.register()
-    for mod in _modules():
-        for cls in getattr(mod, "classes", ()):
-            bpy.utils.register_class(cls)
-            _registered.append(cls)
-        if hasattr(mod, "register_extra"):
-            mod.register_extra()
+    _register_classes()
+    properties.register_pointers()
+    preview.register()
     _cli_handle = bpy.utils.register_cli_command("video_sprites", _cli_handler)
 
 
@@ -49,9 +43,7 @@ def unregister():
     if _cli_handle is not None:
         bpy.utils.unregister_cli_command(_cli_handle)
         _cli_handle = None
-    for mod in reversed(_modules()):
-        if hasattr(mod, "unregister_extra"):
-            mod.unregister_extra()
-    while _registered:
-        bpy.utils.unregister_class(_registered.pop())
-    properties.unregister()
+    preview.unregister()
+    label_transitions.forget_sessions()
+    properties.unregister_pointers()
+    _unregister_classes()

@@ -10,34 +10,13 @@ labelling session (``label_transitions``), live on
 import os
 
 import bpy
-from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, FloatProperty, IntProperty
 
 from ..core.errors import VideoSpritesError
 from ..core.transitions import STRUCTURE_PNG, find_transitions, labels_path
 from ._job import BackgroundJob
 
 STRUCTURE_IMAGE = "VS Transitions"
-
-
-class VSPRITES_PG_transitions(bpy.types.PropertyGroup):
-    """Last Find Transitions result and the labelling session, for the sidebar."""
-
-    library_path: StringProperty(name="Library")
-    transitions: IntProperty(name="Transitions", default=-1)
-    natural: IntProperty(name="Natural Successors")
-    mean_per_frame: FloatProperty(name="Mean per Frame")
-    frames_with_none: IntProperty(name="Frames with None")
-    stage1_rejection: FloatProperty(name="Stage-1 Rejection", subtype="FACTOR")
-    image_name: StringProperty(name="Structure Image")
-    # labelling session (operators/label_transitions.py)
-    label_library: StringProperty(name="Labelling")
-    label_a: IntProperty(default=-1)
-    label_b: IntProperty(default=-1)
-    label_margin: FloatProperty()
-    label_accepted: IntProperty()
-    label_rejected: IntProperty()
-    label_cv: FloatProperty(default=-1.0)
-    label_message: StringProperty()
 
 
 def active_library(context):
@@ -161,12 +140,5 @@ class VIDEO_SPRITES_OT_show_transitions(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (VSPRITES_PG_transitions, VIDEO_SPRITES_OT_find_transitions, VIDEO_SPRITES_OT_show_transitions)
+classes = (VIDEO_SPRITES_OT_find_transitions, VIDEO_SPRITES_OT_show_transitions)
 
-
-def register_extra():
-    bpy.types.WindowManager.video_sprites_transitions = bpy.props.PointerProperty(type=VSPRITES_PG_transitions)
-
-
-def unregister_extra():
-    del bpy.types.WindowManager.video_sprites_transitions

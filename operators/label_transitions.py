@@ -211,5 +211,6 @@ classes = (VIDEO_SPRITES_OT_label_transitions, VIDEO_SPRITES_OT_label_pair, VIDE
            VIDEO_SPRITES_OT_end_labelling)
 
 
-def unregister_extra():
+def forget_sessions():
+    """Drop every labelling session (on unregister)."""
     _sessions.clear()

@@ -27,18 +27,18 @@ def _validate(build_tool, path):
 def _leftovers():
     """Everything the add-on registers that is still there."""
     found = [name for name in dir(bpy.types) if name.startswith(PREFIXES)]
-    found += [f"Scene.{a}" for a in ("video_sprites",) if hasattr(bpy.types.Scene, a)]
-    found += [f"WindowManager.{a}" for a in ("video_sprites_job",) if hasattr(bpy.types.WindowManager, a)]
+    for owner, attrs in ((bpy.types.Scene, ("video_sprites",)), (bpy.types.Object, ("video_sprites_actor",)),
+                         (bpy.types.WindowManager, ("video_sprites_job", "video_sprites_transitions",
+                                                    "video_sprites_browser"))):
+        found += [f"{owner.__name__}.{a}" for a in attrs if hasattr(owner, a)]
+    found += [f"handler {h.__name__}" for hs in (bpy.app.handlers.frame_change_post, bpy.app.handlers.load_post)
+              for h in hs if h.__module__.startswith("bl_ext.user_default.video_sprites")]
     return found
 
 
 def _addon_classes(addon):
     registration = importlib.import_module(addon.__name__ + ".registration")
-    properties = importlib.import_module(addon.__name__ + ".properties")
-    classes = list(properties._classes)
-    for mod in registration._modules():
-        classes.extend(getattr(mod, "classes", ()))
-    return classes
+    return list(registration.CLASSES)
 
 
 def test_source_manifest_passes_blender_validator(build_tool):

@@ -1,0 +1,3 @@
+"""Placeholder: being written (issue 11)."""
+
+classes = ()

@@ -1,0 +1,59 @@
+"""numpy RGBA <-> ``bpy.data.images``, and showing an image in an editor.
+
+Blender stores an image's rows bottom first, as floats in [0, 1]; core's
+arrays are top row first, uint8. Everything that crosses goes through here.
+"""
+
+import os
+
+import numpy as np
+
+import bpy
+
+__all__ = ["rgba_to_image", "image_to_rgba", "load_image_file", "show_image"]
+
+
+def rgba_to_image(name, rgba):
+    """Write ``rgba`` (H, W, 4) uint8, top row first, into image ``name`` (made or resized as needed)."""
+    rgba = np.asarray(rgba)
+    h, w = rgba.shape[:2]
+    image = bpy.data.images.get(name)
+    if image is None:
+        image = bpy.data.images.new(name, width=w, height=h, alpha=True)
+    elif tuple(image.size) != (w, h):
+        image.scale(w, h)
+    image.pixels.foreach_set((rgba[::-1].astype(np.float32) * (1.0 / 255.0)).ravel())
+    image.update()
+    return image
+
+
+def image_to_rgba(image):
+    """The pixels of ``image`` as (H, W, 4) uint8, top row first."""
+    w, h = image.size
+    px = np.empty(w * h * 4, np.float32)
+    image.pixels.foreach_get(px)
+    return (np.clip(px.reshape(h, w, 4)[::-1], 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+
+def load_image_file(path, name):
+    """Load ``path`` as image ``name``, reloading it when that image already shows this file."""
+    image = bpy.data.images.get(name)
+    if image is not None and os.path.normpath(bpy.path.abspath(image.filepath)) == os.path.normpath(path):
+        image.reload()
+        return image
+    if image is not None:
+        bpy.data.images.remove(image)
+    image = bpy.data.images.load(path, check_existing=False)
+    image.name = name
+    return image
+
+
+def show_image(context, image):
+    """Show ``image`` in the first open Image Editor; False when there is none."""
+    screen = getattr(context, "screen", None)
+    for area in screen.areas if screen else ():
+        if area.type == "IMAGE_EDITOR":
+            area.spaces.active.image = image
+            area.tag_redraw()
+            return True
+    return False
