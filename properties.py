@@ -171,6 +171,8 @@ class VSPRITES_PG_scene(bpy.types.PropertyGroup):
     seed: IntProperty(name="Seed", default=0, min=0)
     time_limit: FloatProperty(name="Time Limit", default=0.0, min=0.0, unit="TIME_ABSOLUTE",
                               description="Seconds to optimize; 0 runs until the solution stops improving")
+    patience: IntProperty(name="Patience", default=3000, min=10, soft_max=20000,
+                          description="Failed tries in a row after which the solve counts as converged")
     selected_only: BoolProperty(name="Selected Only", default=False,
                                 description="Solve the selected actors; the others keep their solution")
     # last solve

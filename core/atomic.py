@@ -1,14 +1,41 @@
-"""Atomic writes: files and whole directories appear complete or not at all."""
+"""Atomic writes: files and whole directories appear complete or not at all.
+
+Temporary names are made here rather than with :mod:`tempfile`: ``mkstemp``
+and ``mkdtemp`` create owner-only files (0600) and folders (0700), and the
+rename would carry that onto the library, which a render farm running as
+another user then cannot read. Ours get the usual permissions from the umask,
+like any file a program writes.
+"""
 
 import contextlib
 import json
 import os
+import secrets
 import shutil
-import tempfile
 
 from .errors import VideoSpritesError
 
 __all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_directory"]
+
+
+_BINARY = getattr(os, "O_BINARY", 0)  # Windows: no newline translation
+
+
+def _make_temp(folder, prefix, suffix, directory=False):
+    """Create a fresh file (returns an open fd and its path) or folder (its path) in ``folder``.
+
+    Modes are 0666 / 0777 less the umask, as for ``open()`` and ``os.mkdir``.
+    """
+    for _attempt in range(100):
+        path = os.path.join(folder, f"{prefix}{secrets.token_hex(4)}{suffix}")
+        try:
+            if directory:
+                os.mkdir(path, 0o777)
+                return path
+            return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | _BINARY, 0o666), path
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free temporary name in {folder}")
 
 
 def atomic_write_bytes(path, data):
@@ -23,7 +50,7 @@ def atomic_write_bytes(path, data):
     """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=folder)
+    fd, tmp = _make_temp(folder, "." + os.path.basename(path) + ".", ".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -63,11 +90,11 @@ def atomic_directory(dest, overwrite=False):
     parent = os.path.dirname(dest)
     if not os.path.isdir(parent):
         raise VideoSpritesError(f"cannot write {dest}: folder {parent} does not exist")
-    tmp = tempfile.mkdtemp(prefix="." + os.path.basename(dest) + ".", suffix=".partial", dir=parent)
+    tmp = _make_temp(parent, "." + os.path.basename(dest) + ".", ".partial", directory=True)
     try:
         yield tmp
         if os.path.exists(dest):
-            old = tempfile.mkdtemp(prefix="." + os.path.basename(dest) + ".", suffix=".old", dir=parent)
+            old = _make_temp(parent, "." + os.path.basename(dest) + ".", ".old", directory=True)
             os.rmdir(old)
             os.rename(dest, old)
             try:

@@ -847,12 +847,19 @@ class CostModel:
         return [t for t in self.terms_of[a] if t.kind == "frame"]
 
     def breakdown(self):
-        """Every term's cost, sub-costs, measures and whether it is unmet."""
+        """Every term's cost, sub-costs, measures and whether it is unmet.
+
+        Each row names its ``constraint`` (index in the spec, None for an
+        actor's smoothness) and that constraint's ``id`` (None when the spec
+        gave none, and for smoothness rows).
+        """
         out = []
         names = [m.spec.name for m in self.models]
+        ids = {c.index: getattr(c, "id", None) for c in self.spec.constraints}
         for t in self.terms:
             r = t.report(self.world)
-            entry = {"constraint": t.index, "type": t.kind, "actors": [names[i] for i in t.actors]}
+            entry = {"constraint": t.index, "id": None if t.index is None else ids.get(t.index),
+                     "type": t.kind, "actors": [names[i] for i in t.actors]}
             entry.update(r)
             out.append(entry)
         return out

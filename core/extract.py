@@ -10,6 +10,7 @@ the clip's length.
 """
 
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -170,10 +171,13 @@ def _subject_extent(camera, sub):
 
 
 def _fit_raster(camera, samples, model, opts, min_area):
+    """``(raster or None, subject areas, most subjects seen apart in one sample)``."""
     heights, widths, mpps, areas = [], [], [], []
+    most = 0
     for frame in samples:
         alpha, _, _ = apply_key(model, frame, alpha_only=True)
         subs = find_subjects(alpha, opts.subjects, min_area)
+        most = max(most, len(subs))
         if len(subs) == opts.subjects:
             areas.extend(s.area for s in subs)
         for sub in subs:
@@ -187,7 +191,7 @@ def _fit_raster(camera, samples, model, opts, min_area):
             widths.append(w)
             mpps.append(m)
     if not heights:
-        return None, areas
+        return None, areas, most
     h_above = max(heights) * 1.3
     width = max(widths) * 1.35
     if camera.model == "topdown":
@@ -202,7 +206,7 @@ def _fit_raster(camera, samples, model, opts, min_area):
     H = int(np.ceil(total_m / mpp))
     W = int(np.ceil(width / mpp / 2.0)) * 2
     gr = H // 2 if camera.model == "topdown" else int(round(h_above / mpp))
-    return Raster(max(W, 2), max(H, 2), float(mpp), min(gr, H - 1)), areas
+    return Raster(max(W, 2), max(H, 2), float(mpp), min(gr, H - 1)), areas, most
 
 
 _ALPHA_PAD = 8
@@ -349,6 +353,28 @@ def _sprite(camera, raster, alpha, shadow, colour, origin, sub):
     return rgba, sh8, g, size
 
 
+def _commit(writers, dests, existed):
+    """Rename every finished library into place: all of them, or (new ones) none.
+
+    When one rename fails, the libraries this call already put in place that
+    did not exist before are taken away again, so several subjects never leave
+    half a result. (A library replaced with ``overwrite`` cannot be brought
+    back; its new version stays.)
+    """
+    done = []
+    try:
+        for k, w in enumerate(writers):
+            w.__exit__(None, None, None)
+            done.append(k)
+    except BaseException as exc:
+        for w in writers[len(done) + 1:]:
+            w.__exit__(type(exc), exc, exc.__traceback__)
+        for k in done:
+            if not existed[k]:
+                shutil.rmtree(dests[k], ignore_errors=True)
+        raise
+
+
 def extract(footage, dest, camera=None, options=None, overwrite=False, progress=None, cancel=None):
     """Turn a clip into sprite libraries.
 
@@ -381,6 +407,7 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     opts = options or ExtractOptions()
     opts.validate()
     dests = library_paths(dest, opts.subjects)
+    existed = [os.path.exists(d) for d in dests]
     for d in dests:
         if os.path.exists(d) and not overwrite:
             raise VideoSpritesError(f"{d} already exists; pass --overwrite to replace it")
@@ -413,10 +440,15 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     if camera is None:
         camera = Camera((clip.size[0] + 2 * pad, clip.size[1] + 2 * pad), metres_per_pixel=opts.scale)
     model = fit_key(samples, kind, opts.key_colour, opts.shadow_min, opts.softness)
-    raster, areas = _fit_raster(camera, samples, model, opts, min_area)
+    raster, areas, most = _fit_raster(camera, samples, model, opts, min_area)
     if raster is None:
         raise VideoSpritesError(f"{clip.path}: no subject found (checked {len(samples)} frames spread over "
                                 f"the clip with the {kind} key); try another --key")
+    if most < opts.subjects:
+        # Told before any library is begun: tracking cannot fill a library for a subject never seen.
+        raise VideoSpritesError(f"{clip.path}: {opts.subjects} subjects asked for, but no more than {most} "
+                                f"{'was' if most == 1 else 'were'} seen apart in the {len(samples)} frames "
+                                "checked; ask for fewer subjects")
     del samples
     small_model = model.downscaled(2)
     source = {"path": os.path.abspath(clip.path), "sha256": file_sha256(clip.path) if os.path.exists(clip.path)
@@ -510,8 +542,7 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
         for w in reversed(entered):
             w.__exit__(type(exc), exc, exc.__traceback__)
         raise
-    for w in reversed(entered):
-        w.__exit__(None, None, None)
+    _commit(writers, dests, existed)
     report(progress, 1.0, "done")
     return ExtractResult(dests, kind, reason, frames_read, kept, dropped, raster.as_dict(),
                          time.perf_counter() - t0, params)

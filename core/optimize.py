@@ -33,7 +33,7 @@ import numpy as np
 
 from .beam import beam_search, patience_for
 from .control_costs import Batch
-from .errors import VideoSpritesError
+from .errors import Cancelled, VideoSpritesError
 from .progress import check_cancel, report
 from .shortest_paths import PathSets
 
@@ -56,7 +56,8 @@ class OptimizeResult:
     iterations, accepted : int
         Tries made and changes kept.
     stopped : str
-        ``"patience"``, ``"iterations"`` or ``"time"``.
+        ``"patience"``, ``"iterations"``, ``"time"``, or ``"cancelled"`` for
+        the partial result a cancel carries (see :func:`optimize`).
     elapsed : float
         Seconds.
     """
@@ -425,7 +426,9 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     seed : int
         Seed of the move choices.
     progress, cancel : callable, optional
-        See :mod:`core.progress`; cancelling raises :class:`~core.errors.Cancelled`.
+        See :mod:`core.progress`; cancelling raises :class:`~core.errors.Cancelled`,
+        whose ``partial`` attribute is then the :class:`OptimizeResult` reached
+        so far (``stopped == "cancelled"``; the model holds its sequences).
     on_improvement : callable, optional
         ``on_improvement(actor, sequence, total)`` after every accepted change
         (for live previews).
@@ -459,20 +462,30 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     groups = groups + [np.arange(n_act)] if len(groups) > 1 else [np.arange(n_act)]
     state = {"it": 0, "accepted": 0, "last_report": 0.0, "stage": 0, "stages": len(groups)}
     stopped = "patience"
-    for si, group in enumerate(groups):
-        joint = si == len(groups) - 1
-        later = np.ones(n_act, bool)
-        for g in groups[:si + 1]:
-            later[g] = False
-        model.active[:] = ~later
-        state["stage"] = si
-        if 0 < si < len(groups) - 1 and stage_width:
-            _restart_stage(model, seqs, group, stage_width, seed, cancel,
-                           None if time_limit is None else t0 + time_limit)
-        stopped = _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience,
-                         max_iterations, time_limit, turn, progress, cancel, on_improvement)
-        if stopped != "patience":
-            break
+    try:
+        for si, group in enumerate(groups):
+            joint = si == len(groups) - 1
+            later = np.ones(n_act, bool)
+            for g in groups[:si + 1]:
+                later[g] = False
+            model.active[:] = ~later
+            state["stage"] = si
+            if 0 < si < len(groups) - 1 and stage_width:
+                _restart_stage(model, seqs, group, stage_width, seed, cancel,
+                               None if time_limit is None else t0 + time_limit)
+            stopped = _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience,
+                             max_iterations, time_limit, turn, progress, cancel, on_improvement)
+            if stopped != "patience":
+                break
+    except Cancelled as err:
+        # Cancels come only between changes, so seqs and the model agree: a caller
+        # that keeps the best so far (core.solution's keep_best_on_cancel) can use them.
+        model.active[:] = True
+        total = model.total()
+        history.append((time.monotonic() - t0, state["it"], total))
+        err.partial = OptimizeResult(list(seqs), total, history, state["it"], state["accepted"], "cancelled",
+                                     time.monotonic() - t0)
+        raise
     model.active[:] = True
     total = model.total()
     it = state["it"]

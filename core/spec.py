@@ -7,8 +7,12 @@ Windows are half-open ``[start, end)``. Positions are metres on the ground
 plane; speeds are metres per second.
 
 Validation happens here, before anything is computed; every error is a
-:class:`~core.errors.VideoSpritesError` naming the actor or constraint, such as
-``actor 'hamster', constraint 2 (path): path needs at least 2 points``.
+:class:`~core.errors.SpecError` naming the actor or constraint, such as
+``actor 'hamster', constraint 2 (path): path needs at least 2 points``, with
+the same in fields (``actor``, ``constraint``, ``constraint_id``) for front
+ends that point at the row at fault. A constraint may carry an ``"id"`` (a
+non-empty string, e.g. Blender's constraint row id): it is kept on the parsed
+constraint and echoed in the solution's cost rows.
 """
 
 import json
@@ -18,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import VideoSpritesError
+from .errors import SpecError
 
 __all__ = ["ActorSpec", "LocationSpec", "PathSpec", "CollisionSpec", "FrameSpec", "LengthSpec",
            "SpeedSpec", "AnimationSpec", "CONSTRAINT_TYPES", "parse_spec", "load_spec_json",
@@ -89,6 +93,7 @@ class LocationSpec:
     offset_frame: str = "world"
     tolerance: float = 0.1
     type: str = "location"
+    id: object = None
 
 
 @dataclass(frozen=True)
@@ -104,6 +109,7 @@ class PathSpec:
     window: object
     tolerance: float = 0.1
     type: str = "path"
+    id: object = None
 
 
 @dataclass(frozen=True)
@@ -115,6 +121,7 @@ class CollisionSpec:
     d_min: float
     strength: float
     type: str = "collision"
+    id: object = None
 
 
 @dataclass(frozen=True)
@@ -128,6 +135,7 @@ class FrameSpec:
     window: object
     min_fraction: float = 0.9
     type: str = "frame"
+    id: object = None
 
 
 @dataclass(frozen=True)
@@ -139,6 +147,7 @@ class LengthSpec:
     min_length: int
     strength: float
     type: str = "length"
+    id: object = None
 
 
 @dataclass(frozen=True)
@@ -150,6 +159,7 @@ class SpeedSpec:
     strength: float
     reference_speed: object = None
     type: str = "speed"
+    id: object = None
 
 
 OPTIMIZER_DEFAULTS = {
@@ -196,16 +206,22 @@ _KEYS = {
     "speed": {"type", "actor", "strength", "reference_speed"},
 }
 CONSTRAINT_TYPES = tuple(_KEYS)
+for _k in _KEYS.values():
+    _k.add("id")  # every constraint may carry an id (Blender: its row's uid), echoed in the solution
 
 
 class _Ctx:
-    """Where we are in the spec, for error messages."""
+    """Where we are in the spec, for error messages and the :class:`SpecError` fields."""
 
-    def __init__(self, what):
+    def __init__(self, what, actor=None, constraint=None, constraint_id=None):
         self.what = what
+        self.actor = actor
+        self.constraint = constraint
+        self.constraint_id = constraint_id
 
     def fail(self, msg):
-        raise VideoSpritesError(f"{self.what}: {msg}")
+        raise SpecError(f"{self.what}: {msg}", actor=self.actor, constraint=self.constraint,
+                        constraint_id=self.constraint_id)
 
     def number(self, obj, key, default=None, minimum=None, positive=False, required=False):
         if key not in obj or obj[key] is None:
@@ -241,11 +257,11 @@ def load_spec_json(path):
         with open(path, encoding="utf-8") as fh:
             data = json.load(fh)
     except FileNotFoundError:
-        raise VideoSpritesError(f"spec {path}: no such file") from None
+        raise SpecError(f"spec {path}: no such file", path=path) from None
     except (OSError, ValueError) as err:
-        raise VideoSpritesError(f"spec {path}: not readable JSON ({err})") from None
+        raise SpecError(f"spec {path}: not readable JSON ({err})", path=path) from None
     if not isinstance(data, dict):
-        raise VideoSpritesError(f"spec {path}: the top level must be an object")
+        raise SpecError(f"spec {path}: the top level must be an object", path=path)
     return data
 
 
@@ -257,15 +273,16 @@ def library_refs(data, base_dir=None):
     """
     actors = data.get("actors")
     if not isinstance(actors, list) or not actors:
-        raise VideoSpritesError("spec: 'actors' must be a non-empty list")
+        raise SpecError("spec: 'actors' must be a non-empty list")
     refs = []
     for i, a in enumerate(actors):
         name = a.get("name", f"#{i}") if isinstance(a, dict) else f"#{i}"
         if not isinstance(a, dict):
-            raise VideoSpritesError(f"actor {i}: must be an object")
+            raise SpecError(f"actor {i}: must be an object")
         ref = a.get("library", 0)
         if isinstance(ref, bool) or not isinstance(ref, (int, str)):
-            raise VideoSpritesError(f"actor {name!r}: 'library' must be an index into the libraries or a path")
+            raise SpecError(f"actor {name!r}: 'library' must be an index into the libraries or a path",
+                            actor=name if isinstance(name, str) else None)
         if isinstance(ref, str):
             ref = os.path.abspath(os.path.join(base_dir or ".", ref))
         refs.append(ref)
@@ -295,8 +312,9 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
 
     Raises
     ------
-    VideoSpritesError
-        Naming the actor or constraint at fault.
+    SpecError
+        Naming the actor or constraint at fault, in the message and in the
+        fields ``actor`` (name), ``constraint`` (index) and ``constraint_id``.
     """
     top = _Ctx("spec")
     if not isinstance(data, dict):
@@ -328,7 +346,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
         name = a.get("name")
         if not isinstance(name, str) or not name:
             top.fail(f"actor {i} needs a 'name'")
-        ctx = _Ctx(f"actor {name!r}")
+        ctx = _Ctx(f"actor {name!r}", actor=name)
         if name in names:
             ctx.fail("two actors have this name")
         bad = set(a) - _ACTOR_KEYS
@@ -405,18 +423,24 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
     cons = []
     for k, c in enumerate(cons_raw):
         if not isinstance(c, dict):
-            top.fail(f"constraint {k} must be an object")
+            _Ctx("spec", constraint=k).fail(f"constraint {k} must be an object")
         t = c.get("type")
         who = c.get("actor")
-        prefix = f"actor {who!r}, constraint {k}" if isinstance(who, str) else f"constraint {k}"
+        who = who if isinstance(who, str) else None
+        cid = c.get("id")
+        prefix = f"actor {who!r}, constraint {k}" if who is not None else f"constraint {k}"
+        where = {"actor": who, "constraint": k, "constraint_id": cid if isinstance(cid, str) and cid else None}
         if t not in _KEYS:
-            _Ctx(prefix).fail(f"unknown constraint type {t!r} (known: {', '.join(CONSTRAINT_TYPES)})")
-        ctx = _Ctx(f"{prefix} ({t})")
+            _Ctx(prefix, **where).fail(f"unknown constraint type {t!r} (known: {', '.join(CONSTRAINT_TYPES)})")
+        ctx = _Ctx(f"{prefix} ({t})", **where)
+        if "id" in c and where["constraint_id"] is None:
+            ctx.fail(f"'id' must be a non-empty string, got {cid!r}")
+        cid = where["constraint_id"]
         bad = set(c) - _KEYS[t]
         if bad:
             ctx.fail(f"unknown keys {sorted(bad)}")
         if t == "collision":
-            cons.append(_collision(ctx, c, k, names, actors))
+            cons.append(_collision(ctx, c, k, names, actors, cid))
             continue
         ai = actor_of(ctx, c)
         actor = actors[ai]
@@ -450,7 +474,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
             if frame not in ("world", "heading"):
                 ctx.fail(f"'offset_frame' must be 'world' or 'heading', got {frame!r}")
             cons.append(LocationSpec(k, ai, ctx.strength(c), window(ctx, c, actor, allow_at=True), target, track,
-                                     rel, offset, frame, ctx.number(c, "tolerance", 0.1, positive=True)))
+                                     rel, offset, frame, ctx.number(c, "tolerance", 0.1, positive=True), id=cid))
         elif t == "path":
             pts = c.get("points")
             try:
@@ -467,7 +491,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
             cons.append(PathSpec(k, ai, arr, ctx.strength(c, "angle_strength", 1.0),
                                  ctx.strength(c, "distance_strength", 1000.0),
                                  ctx.strength(c, "remaining_strength", 1000.0), window(ctx, c, actor),
-                                 ctx.number(c, "tolerance", 0.1, positive=True)))
+                                 ctx.number(c, "tolerance", 0.1, positive=True), id=cid))
         elif t == "frame":
             if ("tags" in c) == ("tag" in c):
                 ctx.fail("give 'tag' or 'tags'")
@@ -483,16 +507,17 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
             mf = ctx.number(c, "min_fraction", 0.9, minimum=0)
             if mf > 1:
                 ctx.fail(f"'min_fraction' must be at most 1, got {mf}")
-            cons.append(FrameSpec(k, ai, tuple(tags), ctx.strength(c), window(ctx, c, actor), mf))
+            cons.append(FrameSpec(k, ai, tuple(tags), ctx.strength(c), window(ctx, c, actor), mf, id=cid))
         elif t == "length":
             if "min_length" not in c:
                 ctx.fail("'min_length' is required")
             L = frames(ctx, c["min_length"], "min_length")
             if L < 1:
                 ctx.fail(f"'min_length' must be at least 1 frame, got {L}")
-            cons.append(LengthSpec(k, ai, L, ctx.strength(c)))
+            cons.append(LengthSpec(k, ai, L, ctx.strength(c), id=cid))
         elif t == "speed":
-            cons.append(SpeedSpec(k, ai, ctx.strength(c), ctx.number(c, "reference_speed", None, positive=True)))
+            cons.append(SpeedSpec(k, ai, ctx.strength(c), ctx.number(c, "reference_speed", None, positive=True),
+                                  id=cid))
     opt = dict(OPTIMIZER_DEFAULTS)
     raw_opt = data.get("optimizer", {})
     if not isinstance(raw_opt, dict):
@@ -519,7 +544,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
     return AnimationSpec(float(fps), tuple(actors), tuple(cons), int(s), opt)
 
 
-def _collision(ctx, c, k, names, actors):
+def _collision(ctx, c, k, names, actors, cid=None):
     if ("actors" in c) == ("group" in c):
         ctx.fail("give 'actors' (a pair) or 'group' (a list, or \"all\")")
     group = c.get("actors", c.get("group"))
@@ -535,4 +560,4 @@ def _collision(ctx, c, k, names, actors):
     if len(idx) < 2:
         ctx.fail("needs at least two different actors")
     d = ctx.number(c, "d_min", required=True, positive=True)
-    return CollisionSpec(k, idx, d, ctx.strength(c))
+    return CollisionSpec(k, idx, d, ctx.strength(c), id=cid)

@@ -1,22 +1,61 @@
-"""A modal operator base for long work: a worker thread, a timer, Esc to cancel.
+"""A modal operator shell around :class:`core.jobs.Job`: a timer, Esc to cancel.
 
-The worker runs a plain function that touches only numpy/core (never bpy). It
-reports ``(fraction, message)`` through a queue; the operator's timer drains the
-queue, updates the WindowManager progress and the status bar, and, when the
-worker is done, calls ``finish(result)`` on the main thread, where bpy may be
-touched. Esc or right-click sets the cancel flag; core raises ``Cancelled`` at
-its next check and nothing is written.
+The work runs in a worker thread and touches only numpy/core, never bpy. The
+operator's timer polls the job: the latest progress goes to
+``WindowManager.video_sprites_job`` and the status bar, improvements to
+``improved()``, and the end to ``finish()`` (or ``failed()``), all on the main
+thread where bpy may be touched. Esc asks the work to stop; core raises
+``Cancelled`` at its next check and nothing is written. Other keys and clicks
+pass through, so the artist keeps working in the viewport meanwhile.
 
-Subclasses implement ``prepare(context) -> callable(progress, cancel)`` (gather
-bpy data into plain data here; return the work) and ``finish(context, result)``.
+Subclasses implement
+
+- ``prepare(context) -> work``: gather bpy data into plain data and return
+  ``work(progress, cancel, improve) -> value``; raise ``VideoSpritesError`` to
+  refuse with a message;
+- ``finish(context, value)``: write the result into the scene;
+- optionally ``improved(context, value)`` for each improvement the work hands
+  out, and ``failed(context, message)`` to undo what ``improved`` did when the
+  work failed or was cancelled (the error is reported for them).
+
+``execute()`` runs the same work synchronously (scripts, ``blender -b``,
+tests), with ``improved()`` called for each improvement as it comes.
 """
 
-import queue
-import threading
-import traceback
-
-
 from ..core.errors import Cancelled, VideoSpritesError
+from ..core.jobs import Cancelled as CancelledMessage
+from ..core.jobs import Done, Failed, Improved, Job, Progress
+
+__all__ = ["BackgroundJob", "job_idle", "library_job_poll"]
+
+_TIMER_STEP = 0.1  # seconds between polls
+
+
+def job_idle(cls, context):
+    """Poll helper: False (with the reason) while another Video Sprites job runs."""
+    if context.window_manager.video_sprites_job.running:
+        cls.poll_message_set("Another Video Sprites job is running")
+        return False
+    return True
+
+
+def library_job_poll(cls, context):
+    """Poll helper: no job running and a sprite library active."""
+    if not job_idle(cls, context):
+        return False
+    settings = context.scene.video_sprites
+    if not 0 <= settings.active_library < len(settings.libraries):
+        cls.poll_message_set("No sprite library is active; import footage or add a library folder first")
+        return False
+    return True
+
+
+def _no_progress(fraction, message=""):
+    pass
+
+
+def _never():
+    return False
 
 
 class BackgroundJob:
@@ -24,97 +63,129 @@ class BackgroundJob:
 
     job_label = "Working"
     _timer = None
+    _job = None
 
     def prepare(self, context):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def finish(self, context, result):  # pragma: no cover - abstract
+    def finish(self, context, value):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    # -- running ----------------------------------------------------------
+    def improved(self, context, value):
+        """Called on the main thread for each improvement the work hands out (default: nothing)."""
+
+    def failed(self, context, message):
+        """Called on the main thread when the work failed or was cancelled (default: nothing)."""
+
+    # -- synchronous ------------------------------------------------------------
     def execute(self, context):
-        """Run synchronously (scripts, ``blender -b``, tests)."""
+        """Run the work here and now (scripts, ``blender -b``, tests)."""
         try:
             work = self.prepare(context)
-            result = work(None, None)
         except VideoSpritesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        return self.finish(context, result) or {"FINISHED"}
+        try:
+            value = work(_no_progress, _never, lambda v: self.improved(context, v))
+        except Cancelled:
+            return self._end_cancelled(context)
+        except VideoSpritesError as err:
+            return self._end_failed(context, str(err))
+        except BaseException as err:
+            # A bug: undo the improvements, then let the caller see the real traceback.
+            self.failed(context, f"internal error: {type(err).__name__}: {err}")
+            raise
+        return self._end_done(context, value)
 
+    # -- modal --------------------------------------------------------------------
     def invoke(self, context, event):
         try:
             work = self.prepare(context)
         except VideoSpritesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        self._queue = queue.Queue()
-        self._cancel = threading.Event()
-        self._outcome = None
-
-        def progress(fraction, message=""):
-            self._queue.put(("progress", fraction, message))
-
-        def run():
-            try:
-                self._outcome = ("ok", work(progress, self._cancel.is_set))
-            except Cancelled:
-                self._outcome = ("cancelled", None)
-            except VideoSpritesError as err:
-                self._outcome = ("error", str(err))
-            except Exception:  # a bug: keep Blender alive and show it
-                self._outcome = ("error", "internal error:\n" + traceback.format_exc())
-            self._queue.put(("done", 1.0, ""))
-
-        job = context.window_manager.video_sprites_job
-        job.running, job.label, job.progress = True, self.job_label, 0.0
-        self._thread = threading.Thread(target=run, name=f"video_sprites:{self.bl_idname}", daemon=True)
-        self._thread.start()
-        self._timer = context.window_manager.event_timer_add(0.1, window=context.window)
-        context.window_manager.modal_handler_add(self)
-        context.window_manager.progress_begin(0, 1000)
+        self.start_job(context, work)
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(_TIMER_STEP, window=context.window)
+        wm.modal_handler_add(self)
+        wm.progress_begin(0, 1000)
         return {"RUNNING_MODAL"}
 
+    def start_job(self, context, work):
+        """Start ``work`` in its thread and show the job as running (``invoke`` adds the timer)."""
+        job = context.window_manager.video_sprites_job
+        job.running, job.label, job.progress, job.message = True, self.job_label, 0.0, ""
+        self._job = Job(work, name=f"video_sprites:{self.job_label}")
+        self._job.start()
+        self._set_status(context, f"{self.job_label} ...  (Esc to cancel)")
+
     def modal(self, context, event):
-        if event.type == "ESC" or (event.type == "RIGHTMOUSE" and event.value == "PRESS"):
-            self._cancel.set()
-            self._set_status(context, f"{self.job_label}: cancelling ...")
+        if event.type == "ESC":
+            if event.value == "PRESS":
+                self._job.cancel()
+                context.window_manager.video_sprites_job.message = "cancelling ..."
+                self._set_status(context, f"{self.job_label}: cancelling ...")
             return {"RUNNING_MODAL"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        done = False
-        job = context.window_manager.video_sprites_job
-        while True:
-            try:
-                kind, fraction, message = self._queue.get_nowait()
-            except queue.Empty:
-                break
-            if kind == "done":
-                done = True
+        return self.poll_job(context)
+
+    def poll_job(self, context):
+        """Take in what the job did since the last poll; the modal's return value."""
+        wm = context.window_manager
+        state = wm.video_sprites_job
+        outcome = {"RUNNING_MODAL"}
+        for msg in self._job.poll():
+            if isinstance(msg, Progress):
+                state.progress = msg.fraction
+                if not self._job.cancelled:
+                    state.message = msg.message
+                    self._set_status(context, f"{self.job_label}: {msg.fraction * 100:.0f}% {msg.message}"
+                                              "  (Esc to cancel)")
+                if self._timer is not None:
+                    wm.progress_update(int(msg.fraction * 1000))
+            elif isinstance(msg, Improved):
+                try:
+                    self.improved(context, msg.value)
+                except VideoSpritesError as err:
+                    self.report({"WARNING"}, str(err))
             else:
-                job.progress = fraction
-                context.window_manager.progress_update(int(fraction * 1000))
-                self._set_status(context, f"{self.job_label}: {fraction * 100:.0f}% {message}  (Esc to cancel)")
+                self._cleanup(context)
+                if isinstance(msg, Done):
+                    outcome = self._end_done(context, msg.value)
+                elif isinstance(msg, Failed):
+                    outcome = self._end_failed(context, msg.message)
+                else:
+                    assert isinstance(msg, CancelledMessage)
+                    outcome = self._end_cancelled(context)
         for area in context.screen.areas if context.screen else ():
-            if area.type in {"VIEW_3D", "PROPERTIES"}:
+            if area.type in {"VIEW_3D", "PROPERTIES", "IMAGE_EDITOR"}:
                 area.tag_redraw()
-        if not done:
-            return {"RUNNING_MODAL"}
-        self._cleanup(context)
-        status, value = self._outcome
-        if status == "cancelled":
-            self.report({"WARNING"}, f"{self.job_label}: cancelled; nothing was written")
-            return {"CANCELLED"}
-        if status == "error":
-            self.report({"ERROR"}, value)
-            return {"CANCELLED"}
-        return self.finish(context, value) or {"FINISHED"}
+        return outcome
 
     def cancel(self, context):
         """Blender calls this when the operator is torn down (file load, quit)."""
-        self._cancel.set()
-        self._thread.join(timeout=30)
+        if self._job is not None:
+            self._job.cancel()
+            self._job.join(timeout=30)
         self._cleanup(context)
+
+    # -- endings ------------------------------------------------------------------
+    def _end_done(self, context, value):
+        try:
+            return self.finish(context, value) or {"FINISHED"}
+        except VideoSpritesError as err:
+            return self._end_failed(context, str(err))
+
+    def _end_failed(self, context, message):
+        self.failed(context, message)
+        self.report({"ERROR"}, message)
+        return {"CANCELLED"}
+
+    def _end_cancelled(self, context):
+        self.failed(context, "cancelled")
+        self.report({"WARNING"}, f"{self.job_label}: cancelled; nothing was written")
+        return {"CANCELLED"}
 
     def _cleanup(self, context):
         wm = context.window_manager
@@ -122,7 +193,9 @@ class BackgroundJob:
             wm.event_timer_remove(self._timer)
             self._timer = None
             wm.progress_end()
-        wm.video_sprites_job.running = False
+        state = wm.video_sprites_job
+        state.running = False
+        state.message = ""
         self._set_status(context, None)
 
     @staticmethod

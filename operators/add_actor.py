@@ -1,3 +1,97 @@
-"""Placeholder: being written (issue 11)."""
+"""Add Sprite Actor, and Face Camera for actors made before the camera.
 
-classes = ()
+Add Sprite Actor puts an upright sprite plane of a listed library at the 3D
+cursor, dropped onto the ground (z = 0), facing the scene camera
+(:func:`scene.actors.create_actor`). Face Camera points every actor's Locked
+Track at the scene's camera, for a camera added or replaced later.
+"""
+
+import bpy
+from bpy.props import StringProperty
+
+from ..core.errors import VideoSpritesError
+from ..scene import actors, libraries
+
+
+def _library_names(self, context, edit_text):
+    return [item.name for item in context.scene.video_sprites.libraries if edit_text.lower() in item.name.lower()]
+
+
+class VIDEO_SPRITES_OT_add_actor(bpy.types.Operator):
+    """Add a sprite actor of a listed library at the 3D cursor, on the ground, facing the camera"""
+
+    bl_idname = "video_sprites.add_actor"
+    bl_label = "Add Sprite Actor"
+    bl_options = {"REGISTER", "UNDO"}
+
+    library: StringProperty(name="Library", search=_library_names,
+                            description="Sprite library of the new actor; empty takes the active library")
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None or not context.scene.video_sprites.libraries:
+            cls.poll_message_set("The scene lists no sprite library; import footage or add a library folder first")
+            return False
+        return True
+
+    def _library_item(self, context):
+        settings = context.scene.video_sprites
+        if self.library:
+            item = libraries.library_item(context.scene, self.library)
+            if item is None:
+                raise VideoSpritesError(f"no sprite library named {self.library!r} is listed on the scene")
+            return item
+        if not 0 <= settings.active_library < len(settings.libraries):
+            raise VideoSpritesError("no sprite library is active; choose one in the Libraries list")
+        return settings.libraries[settings.active_library]
+
+    def execute(self, context):
+        try:
+            item = self._library_item(context)
+            cursor = context.scene.cursor.location
+            obj = actors.create_actor(context, item, location=(cursor.x, cursor.y, 0.0))
+        except VideoSpritesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.library = item.name
+        for other in context.view_layer.objects:
+            if other.select_get():
+                other.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        if context.scene.camera is None:
+            self.report({"WARNING"}, f"Added {obj.name!r}; the scene has no camera to face "
+                                     "(add one, then use Face Camera)")
+        else:
+            self.report({"INFO"}, f"Added sprite actor {obj.name!r} of library {item.name!r}")
+        return {"FINISHED"}
+
+
+class VIDEO_SPRITES_OT_face_camera(bpy.types.Operator):
+    """Turn every sprite actor to face the scene's camera (about world Z)"""
+
+    bl_idname = "video_sprites.face_camera"
+    bl_label = "Face Camera"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        scene = context.scene
+        if scene is None or scene.camera is None:
+            cls.poll_message_set("The scene has no camera")
+            return False
+        if not actors.actor_objects(scene):
+            cls.poll_message_set("The scene has no sprite actor")
+            return False
+        return True
+
+    def execute(self, context):
+        scene = context.scene
+        objs = actors.actor_objects(scene)
+        for obj in objs:
+            actors.face_camera(obj, scene.camera)
+        self.report({"INFO"}, f"{len(objs)} actor{'s' if len(objs) != 1 else ''} face {scene.camera.name!r}")
+        return {"FINISHED"}
+
+
+classes = (VIDEO_SPRITES_OT_add_actor, VIDEO_SPRITES_OT_face_camera)

@@ -2,7 +2,8 @@
 
 The work (:func:`core.transitions.find_transitions`) runs in a worker thread
 (see ``_job``); afterwards the picture of the transition structure is loaded
-as an image and shown in an open Image Editor. The counts, and the state of a
+as an image and shown in an open Image Editor. The job writes to the library
+that was active when it started, whatever row is active when it ends. The counts, and the state of a
 labelling session (``label_transitions``), live on
 ``WindowManager.video_sprites_transitions`` (transient, not saved).
 """
@@ -14,58 +15,9 @@ from bpy.props import BoolProperty, FloatProperty, IntProperty
 
 from ..core.errors import VideoSpritesError
 from ..core.transitions import STRUCTURE_PNG, find_transitions, labels_path
-from ._job import BackgroundJob
-
-STRUCTURE_IMAGE = "VS Transitions"
-
-
-def active_library(context):
-    """``(item, absolute path)`` of the scene's active library; raises VideoSpritesError."""
-    settings = context.scene.video_sprites
-    if not 0 <= settings.active_library < len(settings.libraries):
-        raise VideoSpritesError("no sprite library is active; import footage first")
-    item = settings.libraries[settings.active_library]
-    path = bpy.path.abspath(item.path)
-    if not path:
-        raise VideoSpritesError(f"sprite library {item.name!r} has no folder set")
-    return item, os.path.normpath(path)
-
-
-def show_image(context, image):
-    """Show ``image`` in the first open Image Editor, if there is one."""
-    screen = getattr(context, "screen", None)
-    for area in screen.areas if screen else ():
-        if area.type == "IMAGE_EDITOR":
-            area.spaces.active.image = image
-            area.tag_redraw()
-            return True
-    return False
-
-
-def load_structure_image(library_path):
-    """Load (or reload) ``LIBRARY/transitions/structure.png`` as ``bpy.data.images``."""
-    path = os.path.join(library_path, "transitions", STRUCTURE_PNG)
-    name = f"{STRUCTURE_IMAGE} {os.path.basename(library_path)}"
-    image = bpy.data.images.get(name)
-    if image is not None and os.path.normpath(bpy.path.abspath(image.filepath)) == os.path.normpath(path):
-        image.reload()
-    else:
-        if image is not None:
-            bpy.data.images.remove(image)
-        image = bpy.data.images.load(path, check_existing=False)
-        image.name = name
-    return image
-
-
-def _poll(cls, context):
-    if context.window_manager.video_sprites_job.running:
-        cls.poll_message_set("Another Video Sprites job is running")
-        return False
-    settings = context.scene.video_sprites
-    if not 0 <= settings.active_library < len(settings.libraries):
-        cls.poll_message_set("No sprite library is active; import footage first")
-        return False
-    return True
+from ..scene.images import load_structure_image, show_image
+from ..scene.libraries import active_library
+from ._job import BackgroundJob, library_job_poll
 
 
 class VIDEO_SPRITES_OT_find_transitions(BackgroundJob, bpy.types.Operator):
@@ -84,21 +36,23 @@ class VIDEO_SPRITES_OT_find_transitions(BackgroundJob, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return _poll(cls, context)
+        return library_job_poll(cls, context)
 
     def prepare(self, context):
         _, path = active_library(context)
+        # The result belongs to this library even if another row is active when the job ends.
+        self._library_path = path
         labels = labels_path(path) if self.use_labels and os.path.isfile(labels_path(path)) else None
         strictness, seed = float(self.strictness), int(self.seed)
 
-        def work(progress, cancel):
+        def work(progress, cancel, improve):
             return find_transitions(path, labels=labels, strictness=strictness, seed=seed,
                                     labels_optional=True, progress=progress, cancel=cancel)
 
         return work
 
     def finish(self, context, result):
-        _, path = active_library(context)
+        path = self._library_path
         state = context.window_manager.video_sprites_transitions
         s = result.stats
         state.library_path = path
@@ -123,6 +77,14 @@ class VIDEO_SPRITES_OT_show_transitions(bpy.types.Operator):
     bl_idname = "video_sprites.show_transitions"
     bl_label = "Show Transitions"
     bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        settings = context.scene.video_sprites
+        if not 0 <= settings.active_library < len(settings.libraries):
+            cls.poll_message_set("No sprite library is active")
+            return False
+        return True
 
     def execute(self, context):
         try:

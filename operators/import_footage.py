@@ -1,5 +1,11 @@
 """Import Footage: a clip (or image sequence) becomes a sprite library on disk,
-listed on the scene. The extraction runs in a worker thread (see ``_job``)."""
+listed on the scene. The extraction runs in a worker thread (see ``_job``).
+
+The library folder is checked before the job starts (a file in its place or a
+folder that cannot be made is refused, naming it); it is made only for the
+job and removed again when the job fails or is cancelled, so a failed import
+leaves nothing behind.
+"""
 
 import os
 
@@ -8,7 +14,8 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from ..core.errors import VideoSpritesError
 from ..core.extract import ExtractOptions, extract, library_paths
-from ._job import BackgroundJob
+from ..scene.libraries import add_library
+from ._job import BackgroundJob, job_idle
 
 VIDEO_EXTENSIONS = ("mp4", "mov", "avi", "mkv", "webm", "m4v", "mpg", "mpeg")
 IMAGE_EXTENSIONS = ("png", "jpg", "jpeg", "tif", "tiff", "bmp", "exr", "webp")
@@ -19,6 +26,45 @@ def default_library_dir(footage):
     if bpy.data.filepath:
         return bpy.path.abspath("//video_sprites")
     return os.path.join(os.path.dirname(os.path.abspath(footage)), "video_sprites")
+
+
+def check_library_folder(folder):
+    """Refuse a library folder that is a file, sits under a file, or cannot be made or written.
+
+    Returns the folders that would have to be made (outermost first) so the
+    job can make them and take them away again if it fails.
+
+    Raises
+    ------
+    VideoSpritesError
+        Naming the folder and why.
+    """
+    folder = os.path.normpath(os.path.abspath(folder))
+    missing = []
+    probe = folder
+    while not os.path.isdir(probe):
+        if os.path.lexists(probe):
+            why = "is a file, not a folder" if probe == folder else f"cannot be created: {probe} is a file"
+            raise VideoSpritesError(f"library folder {folder} {why}; choose another Library Folder", path=folder)
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            break
+        missing.append(probe)
+        probe = parent
+    if not os.access(probe, os.W_OK | os.X_OK):
+        doing = "cannot be created in" if missing else "is not writable:"
+        raise VideoSpritesError(f"library folder {folder} {doing} {probe} (no permission to write there); "
+                                "choose another Library Folder", path=folder)
+    return list(reversed(missing))
+
+
+def _remove_made(made):
+    # Innermost first; a folder something else wrote into meanwhile stays.
+    for path in reversed(made):
+        try:
+            os.rmdir(path)
+        except OSError:
+            break
 
 
 class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
@@ -56,10 +102,7 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.window_manager.video_sprites_job.running:
-            cls.poll_message_set("Another Video Sprites job is running")
-            return False
-        return True
+        return job_idle(cls, context)
 
     def draw(self, context):
         layout = self.layout
@@ -102,28 +145,38 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
                                  min_motion=self.min_motion, scale=self.scale)
         options.validate()
         overwrite = self.overwrite
+        to_make = check_library_folder(folder)
         for path in library_paths(dest, self.subjects):
             if os.path.exists(path) and not overwrite:
-                raise VideoSpritesError(f"{path} already exists; tick Overwrite to replace it")
+                raise VideoSpritesError(f"{path} already exists; tick Overwrite to replace it", path=path)
 
-        def work(progress, cancel):
-            os.makedirs(folder, exist_ok=True)
-            return extract(footage, dest, camera=camera, options=options, overwrite=overwrite,
-                           progress=progress, cancel=cancel)
+        def work(progress, cancel, improve):
+            made = []
+            try:
+                for path in to_make:
+                    if not os.path.isdir(path):
+                        os.mkdir(path)
+                        made.append(path)
+                return extract(footage, dest, camera=camera, options=options, overwrite=overwrite,
+                               progress=progress, cancel=cancel)
+            except OSError as err:
+                _remove_made(made)
+                raise VideoSpritesError(f"cannot write the library in {folder}: {err.strerror or err}",
+                                        path=folder) from None
+            except BaseException:
+                _remove_made(made)
+                raise
 
         return work
 
     def finish(self, context, result):
-        libs = context.scene.video_sprites.libraries
-        for path, kept in zip(result.libraries, result.kept):
-            item = next((lib for lib in libs if os.path.normpath(bpy.path.abspath(lib.path)) ==
-                         os.path.normpath(path)), None)
-            if item is None:
-                item = libs.add()
-            item.name = os.path.basename(path)
-            item.path = path
-            item.count = kept * (2 if result.params.get("mirror") else 1)
-        context.scene.video_sprites.active_library = len(libs) - 1
+        scene = context.scene
+        mirrored = 2 if result.params.get("mirror") else 1
+        counts = [kept * mirrored for kept in result.kept]
+        for path, count in zip(result.libraries, counts):
+            add_library(scene, path, count=count)
+        # add_library makes the row it wrote active, also a row listed before; the first subject's it is.
+        add_library(scene, result.libraries[0], count=counts[0])
         self.report({"INFO"}, "; ".join(result.summary()))
         return {"FINISHED"}
 

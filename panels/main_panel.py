@@ -1,6 +1,7 @@
 """The "Video Sprites" tab of the 3D view's sidebar (N panel).
 
-Lists the scene's sprite libraries, offers the add-on's actions and shows the
+Lists the scene's sprite libraries (with buttons to add a folder, remove a
+row and relink a moved one), offers the add-on's actions and shows the
 progress of a running job. ``draw()`` only reads properties: the list lives on
 ``Scene.video_sprites``, the progress on ``WindowManager.video_sprites_job``
 (updated by :class:`operators._job.BackgroundJob`).
@@ -16,6 +17,13 @@ ACTIONS = (
     ("video_sprites.import_footage", "Import Footage", "FILE_MOVIE"),
     ("video_sprites.find_transitions", "Find Transitions", "GRAPH"),
     ("video_sprites.label_transitions", "Label Transitions", "CHECKMARK"),
+)
+
+#: buttons beside the Libraries list: add a folder, remove the row, relink it
+LIST_ACTIONS = (
+    ("video_sprites.add_library", "ADD"),
+    ("video_sprites.remove_library", "REMOVE"),
+    ("video_sprites.relink_library", "FILE_FOLDER"),
 )
 
 # Blender 4.0 added UILayout.progress; older builds get a slider instead.
@@ -52,12 +60,19 @@ class VSPRITES_PT_main(bpy.types.Panel):
         job = context.window_manager.video_sprites_job
 
         layout.label(text="Sprite Libraries")
-        layout.template_list("VSPRITES_UL_libraries", "", settings, "libraries",
-                             settings, "active_library", rows=3)
+        row = layout.row()
+        row.template_list("VSPRITES_UL_libraries", "", settings, "libraries",
+                          settings, "active_library", rows=3)
+        side = row.column(align=True)
+        for idname, icon in LIST_ACTIONS:
+            if operator_registered(idname):
+                side.operator(idname, text="", icon=icon)
         if 0 <= settings.active_library < len(settings.libraries):
             layout.prop(settings.libraries[settings.active_library], "path", text="")
+            if operator_registered("video_sprites.match_frame_rate"):
+                layout.operator("video_sprites.match_frame_rate", icon="TIME")
         elif not settings.libraries:
-            layout.label(text="Import footage to make a library", icon="INFO")
+            layout.label(text="Import footage or add a library folder", icon="INFO")
 
         actions = layout.column(align=True)
         # One job at a time: the BackgroundJob progress is a single slot.
@@ -72,6 +87,8 @@ class VSPRITES_PT_main(bpy.types.Panel):
                 box.progress(text=job.label, factor=job.progress, type="BAR")
             else:
                 box.prop(job, "progress", text=job.label, slider=True)
+            if job.message:
+                box.label(text=job.message)
             box.label(text="Esc cancels", icon="CANCEL")
 
 

@@ -1,3 +1,73 @@
-"""Placeholder: being written (issue 11)."""
+"""The Solve panel: settings, the Solve button, and the last solve's costs and convergence.
 
-classes = ()
+``draw()`` reads ``Scene.video_sprites`` (its ``costs`` rows are written by the
+scene layer when a solve ends or a solution is loaded).
+"""
+
+import bpy
+
+
+class VSPRITES_UL_costs(bpy.types.UIList):
+    """One row per cost term: met or not, what it is, its cost."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        row.label(text=item.name, icon="ERROR" if item.unmet else "CHECKMARK")
+        row.label(text=f"{item.cost:.4g}")
+
+
+class VSPRITES_PT_solve(bpy.types.Panel):
+    """Solve every actor; costs per constraint; the convergence curve."""
+
+    bl_idname = "VSPRITES_PT_solve"
+    bl_label = "Solve"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Video Sprites"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.video_sprites
+        job = context.window_manager.video_sprites_job
+        col = layout.column(align=True)
+        col.use_property_split = True
+        col.prop(settings, "seed")
+        col.prop(settings, "time_limit")
+        col.prop(settings, "selected_only")
+        row = layout.row()
+        row.scale_y = 1.4
+        row.enabled = not job.running
+        row.operator("video_sprites.solve", icon="PLAY")
+        if job.running and job.label == "Solve":
+            layout.label(text=f"{job.progress * 100:.0f}%  {job.message}  (Esc stops, keeps the best)")
+        row = layout.row(align=True)
+        row.operator("video_sprites.export_spec", icon="EXPORT")
+        row.operator("video_sprites.load_solution", icon="IMPORT")
+
+        if settings.total_cost < 0 or not settings.costs:
+            return
+        box = layout.box()
+        unmet = sum(1 for c in settings.costs if c.unmet)
+        head = f"Total cost {settings.total_cost:.5g}"
+        if settings.solve_stopped == "cancelled":
+            head += " (stopped early)"
+        box.label(text=head, icon="ERROR" if unmet else "CHECKMARK")
+        if unmet:
+            box.label(text=f"{unmet} unmet: select a row to see why")
+        box.template_list("VSPRITES_UL_costs", "", settings, "costs", settings, "active_cost", rows=4)
+        if 0 <= settings.active_cost < len(settings.costs):
+            c = settings.costs[settings.active_cost]
+            col = box.column(align=True)
+            col.label(text=f"{c.kind} of {c.actors}")
+            if c.unmet and c.reason:
+                col.label(text=c.reason, icon="INFO")
+            op = col.operator("video_sprites.select_constraint", text="Select in Scene", icon="RESTRICT_SELECT_OFF")
+            op.uid = c.uid
+            op.actor = c.actors.split(", ")[0] if c.actors else ""
+        image = bpy.data.images.get(settings.convergence_image) if settings.convergence_image else None
+        if image is not None:
+            box.label(text="Convergence (cost over seconds)")
+            box.template_icon(icon_value=box.icon(image), scale=6.0)
+
+
+classes = (VSPRITES_UL_costs, VSPRITES_PT_solve)

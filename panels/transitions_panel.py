@@ -6,16 +6,16 @@ Reject / Skip, Retrain and the label counts. ``draw()`` only reads
 ``WindowManager.video_sprites_transitions`` (set by the operators).
 """
 
-import os
-
 import bpy
+
+from ..scene.libraries import library_abspath
 
 
 def _active_path(context):
     settings = context.scene.video_sprites
     if not 0 <= settings.active_library < len(settings.libraries):
         return None
-    return os.path.normpath(bpy.path.abspath(settings.libraries[settings.active_library].path))
+    return library_abspath(settings.libraries[settings.active_library])
 
 
 class VSPRITES_PT_transitions(bpy.types.Panel):
@@ -49,10 +49,13 @@ class VSPRITES_PT_transitions(bpy.types.Panel):
         else:
             layout.label(text="Find Transitions to see them here")
 
+        job = context.window_manager.video_sprites_job
         if state.label_library != path:
             return
         box = layout.box()
         box.label(text="Labelling", icon="CHECKMARK")
+        if job.running:
+            box.label(text=f"{job.label}: {job.message or 'working'} (Esc cancels)", icon="SORTTIME")
         if state.label_a >= 0:
             box.label(text=f"Pair {state.label_a} / {state.label_b} (image: VS Transition Pair)")
             box.label(text=state.label_message)

@@ -10,7 +10,13 @@ import numpy as np
 
 import bpy
 
-__all__ = ["rgba_to_image", "image_to_rgba", "load_image_file", "show_image"]
+from ..core.transitions import STRUCTURE_PNG
+
+__all__ = ["rgba_to_image", "image_to_rgba", "load_image_file", "show_image", "load_structure_image",
+           "STRUCTURE_IMAGE"]
+
+#: name prefix of the picture of a library's transitions (``"VS Transitions <library folder>"``)
+STRUCTURE_IMAGE = "VS Transitions"
 
 
 def rgba_to_image(name, rgba):
@@ -57,3 +63,9 @@ def show_image(context, image):
             area.tag_redraw()
             return True
     return False
+
+
+def load_structure_image(library_path):
+    """Load (or reload) the picture ``LIBRARY/transitions/structure.png`` as an image, one per library."""
+    path = os.path.join(library_path, "transitions", STRUCTURE_PNG)
+    return load_image_file(path, f"{STRUCTURE_IMAGE} {os.path.basename(os.path.normpath(library_path))}")

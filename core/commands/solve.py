@@ -3,10 +3,10 @@
 import os
 
 from ..errors import VideoSpritesError
-from ..library import load_library
 from ..progress import TextProgress
+from ..resolve import resolve_spec
 from ..solution import solution_dict, solve_animation, write_solution
-from ..spec import library_refs, load_spec_json, parse_spec
+from ..spec import load_spec_json
 
 HELP = "optimize the actors' sprite sequences for an animation spec (Sections 4 and 5)"
 
@@ -38,28 +38,9 @@ def run(args):
     if not os.path.isdir(out_dir):
         raise VideoSpritesError(f"cannot write {args.output}: folder {out_dir} does not exist")
     data = load_spec_json(args.spec)
-    refs = library_refs(data, os.path.dirname(os.path.abspath(args.spec)))
-    paths = [os.path.abspath(p) for p in args.libraries]
-    actors = data["actors"]
-    for i, ref in enumerate(refs):
-        if isinstance(ref, str):
-            if ref not in paths:
-                paths.append(ref)
-            actors[i] = dict(actors[i], library=paths.index(ref))
-        elif not 0 <= ref < len(args.libraries):
-            name = actors[i].get("name", f"#{i}")
-            raise VideoSpritesError(f"actor {name!r}: names library {ref}, but {len(args.libraries)} "
-                                    f"librar{'y was' if len(args.libraries) == 1 else 'ies were'} given")
-    libraries = []
-    for p in paths:
-        try:
-            libraries.append(load_library(p))
-        except VideoSpritesError as err:
-            users = [a.get("name") for a in actors if a.get("library") == len(libraries)]
-            raise VideoSpritesError(f"actor {users[0]!r}: {err}" if users else str(err)) from None
-    fps = libraries[0].fps if libraries else None
-    spec = parse_spec(data, fps=fps, library_count=len(libraries),
-                      library_tags=[set(lib.tags) for lib in libraries], seed=args.seed)
+    resolved = resolve_spec(data, args.libraries, base_dir=os.path.dirname(os.path.abspath(args.spec)),
+                            seed=args.seed)
+    spec, libraries, paths = resolved.spec, resolved.libraries, resolved.paths
     if args.iterations is not None:
         spec.optimizer["max_iterations"] = args.iterations
     progress = None if args.quiet else TextProgress()

@@ -2,9 +2,13 @@
 
 import importlib
 import os
+import sys
 
 import bpy
 import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
+from motion_library import write_tiny_library  # noqa: E402
 
 
 @pytest.fixture
@@ -38,9 +42,49 @@ def test_import_footage_bad_file_reports_and_writes_nothing(addon, tmp_path):
     bad.write_bytes(b"not a video at all" * 100)
     libdir = tmp_path / "libs"
     with pytest.raises(RuntimeError, match="broken.mp4"):
-        bpy.ops.video_sprites.import_footage(filepath=str(bad), library_dir=str(libdir))
+        bpy.ops.video_sprites.import_footage(filepath=str(bad), library_dir=str(libdir / "nested"))
     assert len(bpy.context.scene.video_sprites.libraries) == 0
-    assert not libdir.exists() or os.listdir(libdir) == []
+    # the folders made for the job are taken away again
+    assert not libdir.exists()
+
+
+def test_import_footage_more_subjects_than_the_clip_leaves_nothing(addon, clip, tmp_path):
+    libdir = tmp_path / "libs"
+    with pytest.raises(RuntimeError, match="3 subjects asked for"):
+        bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir), subjects=3)
+    assert not libdir.exists()
+    assert len(bpy.context.scene.video_sprites.libraries) == 0
+
+
+def test_import_footage_reimport_selects_the_row_it_updated(addon, clip, tmp_path):
+    libdir = tmp_path / "libs"
+    assert bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir),
+                                                mirror=False) == {"FINISHED"}
+    settings = bpy.context.scene.video_sprites
+    kept = settings.libraries[0].count
+    other = tmp_path / "other.sprites"
+    write_tiny_library(str(other), n=10)
+    assert bpy.ops.video_sprites.add_library(directory=str(other)) == {"FINISHED"}
+    assert settings.active_library == 1
+    assert bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir), mirror=True,
+                                                overwrite=True) == {"FINISHED"}
+    assert [lib.name for lib in settings.libraries] == ["walk.sprites", "other.sprites"]
+    assert settings.active_library == 0
+    assert settings.libraries[0].count == 2 * kept
+
+
+@pytest.mark.parametrize("under", [False, True])
+def test_import_footage_library_folder_that_is_a_file(addon, clip, tmp_path, under):
+    blocker = tmp_path / "libs"
+    blocker.write_text("a file, not a folder")
+    folder = blocker / "deeper" if under else blocker
+    needle = "cannot be created: .* is a file" if under else "is a file, not a folder"
+    with pytest.raises(RuntimeError, match=needle) as e:
+        bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(folder))
+    assert str(folder) in str(e.value)
+    assert blocker.read_text() == "a file, not a folder"
+    assert sorted(os.listdir(tmp_path)) == ["libs", "walk.json", "walk.mp4"]
+    assert len(bpy.context.scene.video_sprites.libraries) == 0
 
 
 def test_import_footage_keeps_existing_library(addon, clip, tmp_path):

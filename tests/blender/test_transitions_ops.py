@@ -4,6 +4,8 @@ import importlib
 import json
 import os
 import sys
+import threading
+import types
 
 import numpy as np
 import pytest
@@ -148,3 +150,123 @@ def test_transitions_panel_shows_counts_and_the_pair(addon, library):
     assert any(t.startswith(f"Pair {state.label_a} / {state.label_b}") for t in texts)
     ops = [t for kind, t in log if kind == "operator"]
     assert ops.count("video_sprites.label_pair") == 3 and "video_sprites.retrain_transitions" in ops
+
+
+def operators_mod(addon, name):
+    return importlib.import_module(f"{addon.__name__}.operators.{name}")
+
+
+def shell(addon, module, class_name, **props):
+    """The operator's prepare/finish on BackgroundJob's modal shell, without Blender's event loop.
+
+    Background mode has no window for a timer or a modal handler, so the test
+    plays Blender's part: it starts the job and sends the events.
+    """
+    job_mod = operators_mod(addon, "_job")
+    op = getattr(operators_mod(addon, module), class_name)
+    reports = []
+
+    class Shell(job_mod.BackgroundJob):
+        job_label = op.job_label
+        prepare = op.prepare
+        finish = op.finish
+        improved = op.improved
+        failed = op.failed
+
+        def report(self, kind, message):
+            reports.append((set(kind), message))
+
+    made = Shell()
+    for key, value in props.items():
+        setattr(made, key, value)
+    return made, reports
+
+
+def event(kind, value="PRESS"):
+    return types.SimpleNamespace(type=kind, value=value)
+
+
+def second_library(addon, tmp_path):
+    path = write_library(addon, tmp_path / "other.sprites", n=20)
+    libs = bpy.context.scene.video_sprites.libraries
+    item = libs.add()
+    item.name, item.path, item.count = "other.sprites", path, 40
+    return path
+
+
+def test_find_transitions_result_goes_to_the_library_it_started_on(addon, library, tmp_path):
+    other = second_library(addon, tmp_path)
+    context = bpy.context
+    op, reports = shell(addon, "find_transitions", "VIDEO_SPRITES_OT_find_transitions",
+                        strictness=1.0, use_labels=True, seed=0)
+    op.start_job(context, op.prepare(context))
+    assert context.window_manager.video_sprites_job.running
+    # a right-click (a context menu in the viewport) passes through and does not cancel
+    assert op.modal(context, event("RIGHTMOUSE")) == {"PASS_THROUGH"}
+    assert not op._job.cancelled
+    # the artist picks another library while the job runs
+    context.scene.video_sprites.active_library = 1
+    assert op._job.join(60)
+    assert op.modal(context, event("TIMER")) == {"FINISHED"}
+    state = context.window_manager.video_sprites_transitions
+    assert state.library_path == os.path.normpath(library)
+    assert os.path.isfile(os.path.join(library, "transitions", "transitions.json"))
+    assert not os.path.exists(os.path.join(other, "transitions"))
+    image = bpy.data.images[state.image_name]
+    assert os.path.normpath(bpy.path.abspath(image.filepath)) == os.path.join(library, "transitions",
+                                                                              "structure.png")
+    assert not context.window_manager.video_sprites_job.running
+    assert any("transitions" in msg for kind, msg in reports if kind == {"INFO"})
+
+
+def test_esc_cancels_a_job_and_nothing_is_written(addon, library):
+    context = bpy.context
+    op, reports = shell(addon, "find_transitions", "VIDEO_SPRITES_OT_find_transitions",
+                        strictness=1.0, use_labels=True, seed=0)
+    work = op.prepare(context)
+    started, release = threading.Event(), threading.Event()
+
+    def gated(progress, cancel, improve):
+        progress(0.05, "waiting")
+        started.set()
+        assert release.wait(30)
+        return work(progress, cancel, improve)  # core sees the cancel at its first check
+
+    op.start_job(context, gated)
+    assert started.wait(30)
+    assert op.modal(context, event("TIMER")) == {"RUNNING_MODAL"}
+    job = context.window_manager.video_sprites_job
+    assert (job.progress, job.message) == (pytest.approx(0.05), "waiting")
+    assert op.modal(context, event("ESC")) == {"RUNNING_MODAL"}
+    assert op._job.cancelled
+    release.set()
+    assert op._job.join(60)
+    assert op.modal(context, event("TIMER")) == {"CANCELLED"}
+    assert reports[-1] == ({"WARNING"}, "Find Transitions: cancelled; nothing was written")
+    assert not os.path.exists(os.path.join(library, "transitions"))
+    assert not job.running and job.message == ""
+
+
+def test_label_session_and_retrain_run_as_jobs(addon, library):
+    context = bpy.context
+    op, _ = shell(addon, "label_transitions", "VIDEO_SPRITES_OT_label_transitions", strictness=1.0)
+    op.start_job(context, op.prepare(context))
+    # labelling waits while the session is being made in the worker
+    assert not bpy.ops.video_sprites.label_pair.poll()
+    assert not bpy.ops.video_sprites.retrain_transitions.poll()
+    assert op._job.join(60)
+    assert op.modal(context, event("TIMER")) == {"FINISHED"}
+    state = context.window_manager.video_sprites_transitions
+    assert state.label_library == os.path.normpath(library) and state.label_a >= 0
+    for k in range(4):
+        assert bpy.ops.video_sprites.label_pair(action="ACCEPT" if k % 2 else "REJECT") == {"FINISHED"}
+
+    session = operators_mod(addon, "label_transitions").session_for(os.path.normpath(library))
+    old = session.classifier
+    retrain, reports = shell(addon, "label_transitions", "VIDEO_SPRITES_OT_retrain_transitions")
+    retrain.start_job(context, retrain.prepare(context))
+    assert retrain._job.join(60)
+    assert retrain.modal(context, event("TIMER")) == {"FINISHED"}
+    assert session.classifier is not old and session.trained_on_labels
+    assert 0 <= state.label_cv <= 1
+    assert reports[-1][0] == {"INFO"} and reports[-1][1].startswith("trained on 4 labels")

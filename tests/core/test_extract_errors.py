@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from core.atomic import atomic_write_json
 from core.errors import VideoSpritesError
 from core.extract import ExtractOptions, extract
 from core.footage import open_footage
@@ -141,3 +142,64 @@ def test_printf_pattern_and_folder_read_the_same_frames(tmp_path):
     assert a.kept == b.kept == [12]
     from core.library import load_library
     np.testing.assert_array_equal(load_library(tmp_path / "a").rgba, load_library(tmp_path / "b").rgba)
+
+
+def moving_dots(n, count):
+    frames = green(n, size=(200, 120))
+    for k, f in enumerate(frames):
+        for j in range(count):
+            cv2.circle(f, (40 + 2 * k, 30 + 60 * j), 10, (30, 30, 200), -1)
+    return frames
+
+
+def test_more_subjects_than_the_clip_shows_writes_nothing(tmp_path):
+    clip = tmp_path / "one.mp4"
+    write_clip(clip, moving_dots(20, 1))
+    with pytest.raises(VideoSpritesError, match="3 subjects asked for, but no more than 1 was seen") as e:
+        extract(str(clip), str(tmp_path / "lib"), options=ExtractOptions(subjects=3))
+    assert "one.mp4" in str(e.value)
+    assert_nothing_written(tmp_path, keep=["one.mp4"])
+
+
+def test_several_subjects_are_written_all_or_none(tmp_path, monkeypatch):
+    clip = tmp_path / "two.mp4"
+    write_clip(clip, moving_dots(20, 2))
+    real_rename = os.rename
+
+    def rename(src, dst):
+        if os.path.basename(os.fspath(dst)) == "lib_2":
+            raise PermissionError(13, "Permission denied", dst)
+        return real_rename(src, dst)
+
+    monkeypatch.setattr(os, "rename", rename)
+    with pytest.raises(PermissionError):
+        extract(str(clip), str(tmp_path / "lib"), options=ExtractOptions(subjects=2))
+    # lib_1 was complete and in place when lib_2 failed: it is taken away again
+    assert_nothing_written(tmp_path, keep=["two.mp4"])
+    monkeypatch.setattr(os, "rename", real_rename)
+    res = extract(str(clip), str(tmp_path / "lib"), options=ExtractOptions(subjects=2))
+    assert [os.path.basename(p) for p in res.libraries] == ["lib_1", "lib_2"] and min(res.kept) > 0
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_libraries_get_the_umask_permissions(tmp_path, umask):
+    # A farm renders as another user: owner-only (mkdtemp's 0700) would lock it out.
+    clip = tmp_path / "dot.mp4"
+    write_clip(clip, moving_dots(12, 1))
+    old = os.umask(umask)
+    try:
+        extract(str(clip), str(tmp_path / "lib"))
+        atomic_write_json(tmp_path / "lib" / "extra.json", {"a": 1})
+    finally:
+        os.umask(old)
+    lib = tmp_path / "lib"
+    assert stat_mode(lib) == 0o777 & ~umask
+    names = sorted(os.listdir(lib))
+    assert "manifest.json" in names and "rgba.npy" in names and "extra.json" in names
+    for name in names:
+        path = lib / name
+        assert stat_mode(path) == (0o777 if path.is_dir() else 0o666) & ~umask, name
+
+
+def stat_mode(path):
+    return os.stat(path).st_mode & 0o777

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from core.errors import VideoSpritesError
+from core.errors import SpecError, VideoSpritesError
 from core.spec import (CollisionSpec, FrameSpec, LocationSpec, PathSpec, library_refs, parse_spec)
 
 BASE = {
@@ -150,3 +150,41 @@ def test_path_points_are_copied_into_float_arrays():
     pts = spec.constraints[1].points
     assert pts.dtype == np.float64
     assert_allclose(pts, [[0, 0], [1, 0], [1, 1]])
+
+
+def test_spec_errors_carry_the_actor_and_constraint():
+    data = _with({"type": "path", "actor": "hamster", "points": [], "id": "row-7"}, index=1)
+    with pytest.raises(SpecError) as err:
+        parse(data)
+    e = err.value
+    assert str(e) == "actor 'hamster', constraint 1 (path): path needs at least 2 points"
+    assert (e.actor, e.constraint, e.constraint_id) == ("hamster", 1, "row-7")
+    # no id: the field is None; a collision names no single actor
+    with pytest.raises(SpecError) as err:
+        parse(_with({"type": "collision", "actors": ["hamster", "fly"]}, index=2))
+    assert (err.value.actor, err.value.constraint, err.value.constraint_id) == (None, 2, None)
+    with pytest.raises(SpecError) as err:
+        parse(_with({"type": "teleport", "actor": "fly", "id": "t"}, index=3))
+    assert (err.value.actor, err.value.constraint, err.value.constraint_id) == ("fly", 3, "t")
+    data = _with(actor={"name": "hamster", "start": [0, 0]})
+    with pytest.raises(SpecError) as err:
+        parse(data)
+    assert (err.value.actor, err.value.constraint) == ("hamster", None)
+    with pytest.raises(SpecError) as err:
+        library_refs({"actors": [{"name": "fly", "library": 2.5}]})
+    assert err.value.actor == "fly"
+
+
+def test_constraint_ids_are_kept_and_checked():
+    data = copy.deepcopy(BASE)
+    for k, c in enumerate(data["constraints"]):
+        if k % 2 == 0:
+            c["id"] = f"uid-{k}"
+    spec = parse(data)
+    assert [c.id for c in spec.constraints] == ["uid-0", None, "uid-2", None, "uid-4", None, "uid-6", None]
+    for bad in ("", 3, None):
+        data["constraints"][1]["id"] = bad
+        with pytest.raises(SpecError) as err:
+            parse(data)
+        assert f"actor 'hamster', constraint 1 (path): 'id' must be a non-empty string, got {bad!r}" == str(err.value)
+        assert err.value.constraint == 1 and err.value.constraint_id is None

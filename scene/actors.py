@@ -1,0 +1,272 @@
+"""Sprite actors: upright planes that show one sprite of their library.
+
+An actor is a mesh object with ``video_sprites_actor.is_actor`` set. Its quad
+stands upright (vertices in the object's XZ plane, face normal -Y, object
+rotation 0) and has the library raster's metric size, with the origin at the
+sprite's ground point: column ``width / 2``, row ``ground_row`` (Section 3's
+ground-standing billboard). A Locked Track constraint turns it about world Z
+to face the scene camera, the way the footage camera saw the subject.
+
+Its material is unshaded: Emission from the preview image's colour, mixed with
+a Transparent BSDF by the image's alpha (straight alpha, as the library stores
+it). The preview image belongs to the actor and holds one sprite at a time;
+:func:`show_sprite` rewrites its pixels, skipping the write when that sprite is
+already on show.
+"""
+
+import numpy as np
+
+import bpy
+
+from ..core.errors import VideoSpritesError
+from .libraries import library_abspath, open_library
+
+__all__ = ["actor_objects", "create_actor", "set_library", "face_camera", "show_sprite", "preview_image",
+           "forget_shown", "FACE_CAMERA", "SPRITE_NODE"]
+
+#: name of the Locked Track constraint that faces the camera
+FACE_CAMERA = "VS Face Camera"
+#: name of the material's image node that shows the sprite
+SPRITE_NODE = "VS Sprite"
+
+# image session_uid -> (library path, id of the opened Library, sprite) on show. The pixels of a
+# generated image are not saved with the .blend, so the preview forgets this on load.
+_shown = {}
+
+
+def actor_objects(scene, selected_only=False):
+    """The scene's sprite actors (objects with ``video_sprites_actor.is_actor``), in scene order."""
+    out = []
+    for obj in scene.objects:
+        settings = getattr(obj, "video_sprites_actor", None)
+        if settings is None or not settings.is_actor:
+            continue
+        if selected_only and not obj.select_get():
+            continue
+        out.append(obj)
+    return out
+
+
+def _raster_size(library):
+    r = library.raster
+    return int(r["width"]), int(r["height"]), float(r["metres_per_pixel"]), int(r["ground_row"])
+
+
+def _quad(library):
+    """Vertices (4, 3) of the upright quad: XZ plane, origin at the ground point, normal -Y."""
+    w, h, mpp, ground = _raster_size(library)
+    half = 0.5 * w * mpp
+    top, bottom = ground * mpp, -(h - ground) * mpp
+    return np.array([(-half, 0.0, bottom), (half, 0.0, bottom), (half, 0.0, top), (-half, 0.0, top)], np.float32)
+
+
+def _build_mesh(name, library):
+    mesh = bpy.data.meshes.new(name)
+    # Counter-clockwise seen from -Y, so the face normal is -Y; UV (0, 0) is the image's bottom left.
+    mesh.from_pydata(_quad(library).tolist(), [], [(0, 1, 2, 3)])
+    uv = mesh.uv_layers.new(name="UVMap")
+    uv.data.foreach_set("uv", np.array([(0, 0), (1, 0), (1, 1), (0, 1)], np.float32).ravel())
+    mesh.update()
+    return mesh
+
+
+def _new_material(name, image):
+    mat = bpy.data.materials.new(name)
+    if mat.node_tree is None:  # Blender 4.2; 5.0 makes the tree at once and deprecates use_nodes
+        mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.name = tex.label = SPRITE_NODE
+    tex.image = image
+    # REPEAT would pull the opposite edge into a sprite's border; CLIP keeps it transparent.
+    tex.extension = "CLIP"
+    tex.interpolation = "Linear"
+    tex.location = (-500, 0)
+    emission = nodes.new("ShaderNodeEmission")
+    emission.location = (-200, -120)
+    transparent = nodes.new("ShaderNodeBsdfTransparent")
+    transparent.location = (-200, 80)
+    mix = nodes.new("ShaderNodeMixShader")
+    mix.location = (50, 0)
+    out = nodes.new("ShaderNodeOutputMaterial")
+    out.location = (280, 0)
+    links.new(tex.outputs["Color"], emission.inputs["Color"])
+    links.new(tex.outputs["Alpha"], mix.inputs["Fac"])
+    links.new(transparent.outputs[0], mix.inputs[1])
+    links.new(emission.outputs[0], mix.inputs[2])
+    links.new(mix.outputs[0], out.inputs["Surface"])
+    # EEVEE and the material preview show alpha only when blended (4.2 and 5.0 keep
+    # blend_method in sync with surface_render_method).
+    if hasattr(mat, "surface_render_method"):
+        mat.surface_render_method = "BLENDED"
+    else:
+        mat.blend_method = "BLEND"
+    if hasattr(mat, "shadow_method"):  # gone in 5.0
+        mat.shadow_method = "HASHED"
+    mat.use_backface_culling = False
+    return mat
+
+
+def _new_image(name, library):
+    w, h, _, _ = _raster_size(library)
+    image = bpy.data.images.new(name, width=w, height=h, alpha=True)
+    image.alpha_mode = "STRAIGHT"
+    return image
+
+
+def preview_image(obj):
+    """The image ``obj``'s material shows, or None when its material was replaced."""
+    mat = obj.active_material
+    tree = mat.node_tree if mat is not None else None
+    node = tree.nodes.get(SPRITE_NODE) if tree is not None else None
+    return getattr(node, "image", None)
+
+
+def _open(library_item):
+    path = library_abspath(library_item)
+    if not path:
+        raise VideoSpritesError(f"sprite library {library_item.name!r} has no folder set")
+    try:
+        library = open_library(path)
+    except VideoSpritesError as err:
+        raise VideoSpritesError(f"sprite library {library_item.name!r}: {err}; relink it in the Libraries list",
+                                path=path) from None
+    if len(library) == 0:
+        raise VideoSpritesError(f"sprite library {library_item.name!r} holds no sprites", path=path)
+    return library
+
+
+def face_camera(obj, camera):
+    """Make (or re-target) ``obj``'s Locked Track to ``camera``: -Y towards it, turning about Z.
+
+    Returns the constraint, or None when there is no camera and no constraint yet.
+    """
+    con = obj.constraints.get(FACE_CAMERA)
+    if con is not None and con.type != "LOCKED_TRACK":
+        obj.constraints.remove(con)
+        con = None
+    if con is None:
+        if camera is None:
+            return None
+        con = obj.constraints.new("LOCKED_TRACK")
+        con.name = FACE_CAMERA
+    con.target = camera
+    con.track_axis = "TRACK_NEGATIVE_Y"
+    con.lock_axis = "LOCK_Z"
+    return con
+
+
+def create_actor(context, library_item, name=None, location=None):
+    """Add a sprite actor for ``library_item`` (a row of the scene's Libraries list).
+
+    Parameters
+    ----------
+    context : bpy.types.Context
+    library_item : VSPRITES_PG_library
+    name : str, optional
+        Object name; the library's name without its extension by default.
+    location : sequence of 3 float, optional
+        The anchor (the object's location); the origin by default.
+
+    Returns
+    -------
+    bpy.types.Object
+        Linked into the active collection, facing the scene camera when there is one.
+
+    Raises
+    ------
+    VideoSpritesError
+        When the library's folder is unset, gone or not a library; nothing is created then.
+    """
+    library = _open(library_item)
+    scene = context.scene
+    name = name or library_item.name.rsplit(".", 1)[0] or "Sprite Actor"
+    mesh = _build_mesh(name, library)
+    obj = bpy.data.objects.new(name, mesh)
+    if location is not None:
+        obj.location = location
+    image = _new_image(f"VS Sprite {obj.name}", library)
+    mesh.materials.append(_new_material(f"VS Sprite {obj.name}", image))
+    settings = obj.video_sprites_actor
+    settings.is_actor = True
+    settings.library = library_item.name
+    settings.frame_start = scene.frame_start
+    settings.frame_end = scene.frame_end
+    settings.sprite = 0
+    context.view_layer.active_layer_collection.collection.objects.link(obj)
+    face_camera(obj, scene.camera)
+    show_sprite(obj, library, 0)
+    return obj
+
+
+def set_library(obj, library_item):
+    """Switch actor ``obj`` to ``library_item``: new plane size and image size, sprite re-shown.
+
+    Raises VideoSpritesError (nothing changed) when the library cannot be opened.
+    """
+    library = _open(library_item)
+    mesh = obj.data
+    if len(mesh.vertices) == 4:
+        mesh.vertices.foreach_set("co", _quad(library).ravel())
+        mesh.update()
+    else:  # the artist edited the quad: start from a fresh one
+        old = obj.data
+        obj.data = _build_mesh(old.name, library)
+        for mat in old.materials:
+            obj.data.materials.append(mat)
+        if old.users == 0:
+            bpy.data.meshes.remove(old)
+    settings = obj.video_sprites_actor
+    settings.library = library_item.name
+    image = preview_image(obj)
+    w, h, _, _ = _raster_size(library)
+    if image is None:
+        image = _new_image(f"VS Sprite {obj.name}", library)
+        obj.data.materials.clear()
+        obj.data.materials.append(_new_material(f"VS Sprite {obj.name}", image))
+    elif tuple(image.size) != (w, h):
+        image.scale(w, h)
+    _shown.pop(image.session_uid, None)
+    show_sprite(obj, library, min(settings.sprite, len(library) - 1))
+    return obj
+
+
+def show_sprite(obj, library, sprite):
+    """Show sprite ``sprite`` of ``library`` (a core Library) on actor ``obj``.
+
+    The pixels are written only when another sprite was on show; an image of
+    another size (a different library) is resized first.
+
+    Returns
+    -------
+    bool
+        True when the pixels were written.
+    """
+    sprite = int(sprite)
+    if not 0 <= sprite < len(library):
+        raise VideoSpritesError(f"actor {obj.name!r}: sprite {sprite} is outside its library "
+                                f"({len(library)} sprites)", actor=obj.name)
+    image = preview_image(obj)
+    if image is None:
+        return False
+    key = (library.path, id(library), sprite)
+    uid = image.session_uid
+    if _shown.get(uid) == key:
+        return False
+    rgba = library.rgba[sprite]
+    h, w = rgba.shape[:2]
+    if tuple(image.size) != (w, h):
+        image.scale(w, h)
+    # Blender's rows run bottom first.
+    px = rgba[::-1].astype(np.float32)
+    px *= np.float32(1.0 / 255.0)
+    image.pixels.foreach_set(px.ravel())
+    image.update()
+    _shown[uid] = key
+    return True
+
+
+def forget_shown():
+    """Forget which sprites are on show (after loading a file, whose preview images start blank)."""
+    _shown.clear()

@@ -1,0 +1,203 @@
+"""A solution in the scene: solved tracks as keyframes, the stored solution and its costs.
+
+The object's own ``location`` stays the artist's anchor (the start position
+for a fixed start, the end position for a fixed end). A solve keyframes
+``delta_location`` x and y (the solved ground position minus the anchor) and
+``video_sprites_actor.sprite``, one constant key per output frame, so moving
+the object moves the anchor and a re-solve follows it.
+
+The live solve calls :func:`apply_tracks` a few times a second with up to 64
+actors, so it writes keys in bulk (:mod:`.keyframes`) and refreshes only the
+preview images whose sprite changed. The finished solution is kept in the
+.blend: its JSON in a Text datablock, its cost rows in
+``scene.video_sprites.costs`` for the panel, its convergence plot as a packed
+image.
+"""
+
+import json
+
+import numpy as np
+
+import bpy
+
+from ..core.errors import VideoSpritesError
+from . import actors, keyframes, preview
+from .images import rgba_to_image
+
+__all__ = ["apply_tracks", "store_solution", "stored_solution", "clear_solution", "SOLUTION_TEXT",
+           "CONVERGENCE_IMAGE"]
+
+SOLUTION_TEXT = "VS Solution"
+CONVERGENCE_IMAGE = "VS Convergence"
+
+
+def _checked(track):
+    """``(name, frames, sprites, positions)`` of a track, or VideoSpritesError naming the actor."""
+    name = str(track.name)
+    frames = np.asarray(track.frames, np.int64).ravel()
+    sprites = np.asarray(track.sprites, np.int64).ravel()
+    positions = np.asarray(track.positions, np.float64)
+    n = frames.size
+    if sprites.shape != (n,) or positions.shape != (n, 2):
+        raise VideoSpritesError(f"actor {name!r}: the solved track has {n} frames, {sprites.size} sprites and "
+                                f"positions of shape {positions.shape}", actor=name)
+    if n > 1 and np.any(np.diff(frames) <= 0):
+        raise VideoSpritesError(f"actor {name!r}: the solved frames do not increase", actor=name)
+    if np.any(sprites < 0) or not np.all(np.isfinite(positions)):
+        raise VideoSpritesError(f"actor {name!r}: the solved track holds a negative sprite or a position that "
+                                "is not finite", actor=name)
+    return name, frames, sprites, positions
+
+
+def apply_tracks(scene, tracks):
+    """Keyframe solved tracks onto the scene's actors and show their current sprites.
+
+    Parameters
+    ----------
+    scene : bpy.types.Scene
+    tracks : iterable
+        Objects with ``name``, ``frames`` (int, (n,), increasing scene frames),
+        ``sprites`` (int, (n,)) and ``positions`` (float, (n, 2), metres on the
+        ground), e.g. :class:`core.solution.ActorSolution`. Each goes to the
+        actor object of that name; tracks without one are skipped (the artist
+        may have deleted an actor while the solve ran).
+
+    Returns
+    -------
+    list of bpy.types.Object
+        The actors that were keyed.
+
+    Raises
+    ------
+    VideoSpritesError
+        Naming the actor, for a malformed track; nothing is keyed then.
+    """
+    checked = [_checked(t) for t in tracks]
+    keyed = []
+    frame = scene.frame_current
+    for name, frames, sprites, positions in checked:
+        obj = scene.objects.get(name)
+        if obj is None or not obj.video_sprites_actor.is_actor:
+            continue
+        anchor = obj.location
+        delta = positions - (anchor.x, anchor.y)
+        curves = keyframes.fcurves(obj, create=True)
+        keyframes.set_keys(obj, "delta_location", 0, frames, delta[:, 0], curves=curves)
+        keyframes.set_keys(obj, "delta_location", 1, frames, delta[:, 1], curves=curves)
+        keyframes.set_keys(obj, preview.SPRITE_PATH, 0, frames, sprites, curves=curves)
+        if len(frames):
+            # What the new keys say at the current frame, written now: the viewport
+            # shows the update without waiting for a frame change.
+            k = int(np.clip(np.searchsorted(frames, frame, side="right") - 1, 0, len(frames) - 1))
+            obj.delta_location[0], obj.delta_location[1] = delta[k]
+            obj.video_sprites_actor.sprite = int(sprites[k])
+        obj.video_sprites_actor.solved = True
+        keyed.append(obj)
+    if keyed:
+        preview.refresh(scene, keyed)
+    return keyed
+
+
+def _cost_name(row, sources):
+    uid = row.get("id")
+    if uid is not None and uid in sources:
+        obj_name, con_name, _ = sources[uid]
+        return f"{con_name} ({obj_name})"
+    kind = str(row.get("type", "cost"))
+    who = ", ".join(str(a) for a in row.get("actors", ()))
+    return f"{kind} of {who}" if who else kind
+
+
+def _store_costs(settings, rows, sources):
+    settings.costs.clear()
+    for row in rows:
+        item = settings.costs.add()
+        uid = row.get("id")
+        item.name = _cost_name(row, sources)
+        item.kind = str(sources[uid][2]) if uid is not None and uid in sources else str(row.get("type", ""))
+        item.uid = "" if uid is None else str(uid)
+        item.actors = ", ".join(str(a) for a in row.get("actors", ()))
+        item.cost = float(row.get("cost", 0.0))
+        item.unmet = bool(row.get("unmet", False))
+        item.reason = str(row.get("reason", "") or "")
+    settings.active_cost = 0
+
+
+def _store_plot(settings, history):
+    from ..core.plot import convergence_plot
+
+    name = settings.convergence_image or CONVERGENCE_IMAGE
+    image = rgba_to_image(name, convergence_plot(history))
+    # A generated image's pixels are not saved with the .blend unless packed, and an
+    # image nothing uses is not saved at all.
+    image.pack()
+    image.use_fake_user = True
+    settings.convergence_image = image.name
+    return image
+
+
+def store_solution(scene, solution, sources=None):
+    """Keep ``solution`` in the .blend: JSON text, cost rows, convergence plot.
+
+    Parameters
+    ----------
+    scene : bpy.types.Scene
+    solution : core.solution.Solution
+    sources : dict, optional
+        Constraint id -> ``(object name, constraint name, kind)`` (from
+        ``spec_from_scene``), naming the cost rows after the constraints in the UI.
+
+    Returns
+    -------
+    bpy.types.Text
+        The text datablock holding the JSON.
+    """
+    sources = sources or {}
+    data = solution.to_dict()
+    text_json = json.dumps(data, indent=1)
+    settings = scene.video_sprites
+    name = settings.solution_text or SOLUTION_TEXT
+    text = bpy.data.texts.get(name)
+    if text is None:
+        text = bpy.data.texts.new(name)
+    text.from_string(text_json)
+    settings.solution_text = text.name
+    _store_costs(settings, data.get("costs", ()), sources)
+    total = data.get("total_cost")
+    settings.total_cost = -1.0 if total is None else float(total)  # -1: the panel's "no cost"
+    settings.solve_stopped = str((getattr(solution, "stats", None) or {}).get("stopped") or "")
+    history = data.get("history") or []
+    if len(history):
+        _store_plot(settings, history)
+    return text
+
+
+def stored_solution(scene):
+    """The solution stored by :func:`store_solution`, or None.
+
+    Raises
+    ------
+    VideoSpritesError
+        When the text datablock holds no valid solution (e.g. edited by hand).
+    """
+    from ..core.solution import Solution
+
+    name = scene.video_sprites.solution_text
+    text = bpy.data.texts.get(name) if name else None
+    if text is None:
+        return None
+    try:
+        data = json.loads(text.as_string())
+    except ValueError as err:
+        raise VideoSpritesError(f"the stored solution (text {text.name!r}) is not valid JSON: {err}") from None
+    return Solution.from_dict(data, source=f"text {text.name!r}")
+
+
+def clear_solution(scene, objects=None):
+    """Remove the solved keys from ``objects`` (all actors by default) and mark them unsolved."""
+    for obj in actors.actor_objects(scene) if objects is None else objects:
+        curves = keyframes.fcurves(obj)
+        keyframes.clear_keys(obj, "delta_location", curves)
+        keyframes.clear_keys(obj, preview.SPRITE_PATH, curves)
+        obj.delta_location[0] = obj.delta_location[1] = 0.0
+        obj.video_sprites_actor.solved = False

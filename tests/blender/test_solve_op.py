@@ -1,0 +1,187 @@
+"""Solve from the sidebar: scenes built through the data API, solved by the operator.
+
+The library is the synthetic motion library of the core tests (blank 4 x 4
+sprites with real motion and transitions): what is checked is where the
+actors go, frame by frame, after the operator keyed them.
+"""
+
+import importlib
+import json
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+import bpy
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
+from motion_library import WALK_SPEED, make_motion_library  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def motion_library(tmp_path_factory):
+    path = tmp_path_factory.mktemp("solve") / "walk.sprites"
+    make_motion_library(str(path), 2000, seed=3)
+    return str(path)
+
+
+def _mod(addon, name):
+    return importlib.import_module(f"{addon.__name__}.{name}")
+
+
+def _setup(addon, library, patience=150):
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 30, 1.0
+    _mod(addon, "scene.libraries").add_library(scene, library)
+    scene.video_sprites.patience = patience
+    scene.video_sprites.seed = 1
+    return scene
+
+
+def _actor(addon, name, location, frames=(1, 150)):
+    bpy.context.scene.cursor.location = (location[0], location[1], 0.0)
+    assert bpy.ops.video_sprites.add_actor() == {"FINISHED"}
+    obj = bpy.context.active_object
+    obj.name = name
+    obj.video_sprites_actor.frame_start, obj.video_sprites_actor.frame_end = frames
+    return obj
+
+
+def _track(obj, frames):
+    scene = bpy.context.scene
+    out = []
+    for f in frames:
+        scene.frame_set(f)
+        t = obj.matrix_world.translation
+        out.append((t.x, t.y))
+    return np.array(out)
+
+
+def test_an_actor_walks_a_bezier_circle_drawn_for_it(addon, motion_library, tmp_path):
+    scene = _setup(addon, motion_library)
+    obj = _actor(addon, "walker", (0.2, -0.1))
+    radius = 0.8 * 5.0 * WALK_SPEED / (2 * math.pi)
+    assert bpy.ops.video_sprites.add_path(shape="CIRCLE", size=radius) == {"FINISHED"}
+    path_row = obj.video_sprites_actor.constraints[0]
+    assert path_row.kind == "PATH" and path_row.curve is not None
+    path_row.tolerance = 0.05
+
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    s = obj.video_sprites_actor
+    assert s.solved
+    frames = range(s.frame_start, s.frame_end + 1)
+    track = _track(obj, frames)
+    centre = np.array([0.2, -0.1 + radius])
+    dist = np.abs(np.linalg.norm(track - centre, axis=1) - radius)
+    assert track[0] == pytest.approx([0.2, -0.1], abs=1e-6)  # starts where the object stands
+    assert dist.mean() < 0.25 * radius, dist.mean()
+    # it went round: the angle about the centre sweeps most of the circle
+    ang = np.unwrap(np.arctan2(track[:, 1] - centre[1], track[:, 0] - centre[0]))
+    assert ang.max() - ang.min() > 1.5 * math.pi
+    # the object's own location stays the artist's start; the track is in delta_location
+    assert tuple(obj.location[:2]) == pytest.approx((0.2, -0.1))
+
+    # what the panel shows: one row per term, the path row pointing back at its constraint
+    costs = scene.video_sprites.costs
+    rows = {c.kind: c for c in costs}
+    assert "path" in rows and rows["path"].uid == path_row.uid
+    assert scene.video_sprites.total_cost == pytest.approx(sum(c.cost for c in costs), rel=1e-6)
+    assert bpy.data.images.get(scene.video_sprites.convergence_image) is not None
+
+    # the sprite shown follows the stored solution frame by frame
+    sol = json.loads(bpy.data.texts[scene.video_sprites.solution_text].as_string())
+    want = [f["sprite"] for f in sol["actors"][0]["frames"]]
+    got = []
+    for f in frames:
+        scene.frame_set(f)
+        got.append(obj.video_sprites_actor.sprite)
+    assert got[:len(want)] == want
+
+    # saved and reopened: the solution is there without solving again
+    blend = str(tmp_path / "walk.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    obj = bpy.data.objects["walker"]
+    np.testing.assert_allclose(_track(obj, frames), track, atol=1e-6)
+    assert len(bpy.context.scene.video_sprites.costs) == len(rows)
+
+
+def test_two_actors_cross_and_keep_their_distance(addon, motion_library):
+    _setup(addon, motion_library, patience=200)
+    left = _actor(addon, "left", (-0.6, 0.0))
+    right = _actor(addon, "right", (0.6, 0.0))
+    constraint_rows = _mod(addon, "scene.constraint_rows")
+    for me, other, goal in ((left, right, (0.6, 0.0)), (right, left, (-0.6, 0.0))):
+        row = constraint_rows.add_constraint(me, "LOCATION")
+        row.target_mode, row.point, row.at_frame, row.strength, row.tolerance = "POINT", goal, 150, 20.0, 0.2
+        row = constraint_rows.add_constraint(me, "AVOID")
+        row.other, row.d_min, row.strength = other, 0.3, 200.0
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    frames = range(1, 151)
+    a, b = _track(left, frames), _track(right, frames)
+    gap = np.linalg.norm(a - b, axis=1)
+    assert gap.min() >= 0.3 * 0.9, gap.min()
+    # they crossed: each ended nearer the other's start than its own
+    assert a[-1, 0] > 0.0 and b[-1, 0] < 0.0
+
+
+def test_a_follower_keeps_its_offset_in_formation(addon, motion_library):
+    _setup(addon, motion_library, patience=200)
+    leader = _actor(addon, "leader", (0.0, 0.0))
+    assert bpy.ops.video_sprites.add_path(shape="LINE", size=1.2) == {"FINISHED"}
+    follower = _actor(addon, "follower", (0.0, 0.4))
+    row = _mod(addon, "scene.constraint_rows").add_constraint(follower, "FOLLOW")
+    row.leader, row.offset, row.strength, row.tolerance = leader, (0.0, 0.4), 2000.0, 0.04
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    frames = range(1, 151)
+    lt, ft = _track(leader, frames), _track(follower, frames)
+    err = np.linalg.norm(ft - lt - np.array([0.0, 0.4]), axis=1)
+    assert err.mean() < 0.1, err.mean()
+    assert lt[-1, 0] > 0.5  # the leader walked its line
+
+
+def test_solve_refuses_bad_input_and_changes_nothing(addon, motion_library):
+    scene = _setup(addon, motion_library)
+    obj = _actor(addon, "walker", (0.0, 0.0))
+    assert bpy.ops.video_sprites.add_path(shape="LINE", size=1.0) == {"FINISHED"}
+    curve = obj.video_sprites_actor.constraints[0].curve
+    bpy.data.objects.remove(curve)
+    with pytest.raises(RuntimeError, match="walker"):
+        bpy.ops.video_sprites.solve()
+    assert not obj.video_sprites_actor.solved and len(scene.video_sprites.costs) == 0
+    assert obj.animation_data is None or not any(True for _ in _mod(addon, "scene.keyframes").fcurves(obj) or ())
+
+    obj.video_sprites_actor.constraints.remove(0)
+    scene.render.fps = 24
+    with pytest.raises(RuntimeError, match="24 fps"):
+        bpy.ops.video_sprites.solve()
+    scene.render.fps = 30
+    obj.video_sprites_actor.library = ""
+    with pytest.raises(RuntimeError, match="no sprite library"):
+        bpy.ops.video_sprites.solve()
+
+
+def test_exported_spec_solves_on_the_command_line_and_loads_back(addon, motion_library, tmp_path):
+    scene = _setup(addon, motion_library)
+    obj = _actor(addon, "walker", (0.0, 0.0))
+    assert bpy.ops.video_sprites.add_path(shape="LINE", size=1.0) == {"FINISHED"}
+    spec_path = tmp_path / "scene.json"
+    assert bpy.ops.video_sprites.export_spec(filepath=str(spec_path)) == {"FINISHED"}
+    data = json.loads(spec_path.read_text())
+    assert data["actors"][0]["name"] == "walker"
+    assert not os.path.isabs(data["actors"][0]["library"])  # relative to the JSON
+    assert data["constraints"][0]["id"] == obj.video_sprites_actor.constraints[0].uid
+
+    cli = _mod(addon, "cli")
+    out = tmp_path / "solution.json"
+    assert cli.main(["solve", "--spec", str(spec_path), "-o", str(out), "--quiet"]) == 0
+    assert bpy.ops.video_sprites.load_solution(filepath=str(out)) == {"FINISHED"}
+    sol = json.loads(out.read_text())
+    want = np.array([f["position"] for f in sol["actors"][0]["frames"]])
+    frames = [f["frame"] for f in sol["actors"][0]["frames"]]
+    np.testing.assert_allclose(_track(obj, frames), want, atol=1e-5)
+    assert [c.uid for c in scene.video_sprites.costs if c.kind == "path"] == [data["constraints"][0]["id"]]
