@@ -40,11 +40,15 @@ def _browser_changed(self, context):
     browser.show_sprite(context, self)
 
 
+# Blender 5.0 warns when a path property without this option holds a '//' path; 4.2 lacks the option.
+_RELATIVE_PATH = {"PATH_SUPPORTS_BLEND_RELATIVE"} if bpy.app.version >= (5, 0, 0) else set()
+
+
 class VSPRITES_PG_library(bpy.types.PropertyGroup):
     """A sprite library on disk, listed on the scene (``name`` is how actors refer to it)."""
 
     name: StringProperty(name="Name")
-    path: StringProperty(name="Path", subtype="DIR_PATH",
+    path: StringProperty(name="Path", subtype="DIR_PATH", options=_RELATIVE_PATH,
                          description="The library folder; relative to the .blend (//) once it is saved")
     count: IntProperty(name="Sprites", min=0)
 

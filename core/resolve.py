@@ -83,12 +83,14 @@ def resolve_spec(data, libraries=(), base_dir=None, seed=None, cache=None):
             raise SpecError(f"actor {name!r}: names library {ref}, but {len(given)} "
                             f"librar{'y was' if len(given) == 1 else 'ies were'} given",
                             actor=name if isinstance(name, str) else None)
+    # Keys as resolve_spec spells paths, so that '/a/b/' finds '/a/b'.
+    known = {os.path.abspath(os.fspath(k)): v for k, v in (cache or {}).items()}
     opened = {}
     libs = []
     for k, p in enumerate(paths):
         if p not in opened:
-            if cache is not None and p in cache:
-                opened[p] = cache[p]
+            if p in known:
+                opened[p] = known[p]
             else:
                 try:
                     opened[p] = load_library(p)

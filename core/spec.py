@@ -296,7 +296,8 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
     ----------
     data : dict
         The JSON object. Actor ``library`` entries must already be indices
-        (see :func:`library_refs`).
+        (:func:`core.resolve.resolve_spec` turns paths into indices and opens
+        the libraries; see also :func:`library_refs`).
     fps : float, optional
         Output frame rate (the libraries'); the spec's ``fps`` wins when given.
     library_count : int, optional

@@ -64,6 +64,7 @@ class BackgroundJob:
     job_label = "Working"
     _timer = None
     _job = None
+    _active = False  # this operator's job holds WindowManager.video_sprites_job
 
     def prepare(self, context):  # pragma: no cover - abstract
         raise NotImplementedError
@@ -116,6 +117,7 @@ class BackgroundJob:
         job = context.window_manager.video_sprites_job
         job.running, job.label, job.progress, job.message = True, self.job_label, 0.0, ""
         self._job = Job(work, name=f"video_sprites:{self.job_label}")
+        self._active = True
         self._job.start()
         self._set_status(context, f"{self.job_label} ...  (Esc to cancel)")
 
@@ -168,7 +170,8 @@ class BackgroundJob:
         if self._job is not None:
             self._job.cancel()
             self._job.join(timeout=30)
-        self._cleanup(context)
+        if self._active:  # an operator past its job (labelling hotkeys) leaves another job's state alone
+            self._cleanup(context)
 
     # -- endings ------------------------------------------------------------------
     def _end_done(self, context, value):
@@ -188,6 +191,7 @@ class BackgroundJob:
         return {"CANCELLED"}
 
     def _cleanup(self, context):
+        self._active = False
         wm = context.window_manager
         if self._timer is not None:
             wm.event_timer_remove(self._timer)

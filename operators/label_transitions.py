@@ -232,6 +232,10 @@ class VIDEO_SPRITES_OT_end_labelling(bpy.types.Operator):
     bl_label = "End Labelling"
     bl_options = {"REGISTER"}
 
+    @classmethod
+    def poll(cls, context):
+        return job_idle(cls, context)
+
     def execute(self, context):
         try:
             _, path = active_library(context)

@@ -13,7 +13,7 @@ import bpy
 from ..core.errors import VideoSpritesError
 from ..core.resolve import resolve_spec
 from ..core.solution import Solution, solve_animation
-from ..scene import actors, apply_solution, keyframes, libraries, spec_from_scene
+from ..scene import actors, apply_solution, libraries, spec_from_scene
 from ..scene.constraint_rows import find_constraint
 from ._job import BackgroundJob
 
@@ -96,13 +96,8 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
             if before is not None:
                 apply_solution.apply_tracks(scene, before.actors)
             else:
-                for name in self._made.objects:
-                    obj = scene.objects.get(name)
-                    if obj is not None:
-                        keyframes.clear_keys(obj, "delta_location")
-                        keyframes.clear_keys(obj, "video_sprites_actor.sprite")
-                        obj.delta_location = (0.0, 0.0, 0.0)
-                        obj.video_sprites_actor.solved = False
+                objs = [scene.objects[n] for n in self._made.objects if n in scene.objects]
+                apply_solution.clear_solution(scene, objs)
 
     def finish(self, context, solution):
         scene = context.scene

@@ -124,7 +124,11 @@ def set_keys(obj, data_path, index, frames, values, constant=True, curves=None):
         co[:, 1] = values
         points.foreach_set("co", co.ravel())
         points.foreach_set("interpolation", np.full(n, _CONSTANT if constant else _LINEAR, np.int32))
-    fc.update()
+    # update() sorts the keys and recomputes Bezier handles. Constant keys already in
+    # order need neither (handles are neither evaluated nor drawn between constant
+    # keys), and skipping it saves a fifth of a live update.
+    if not (constant and (n < 2 or bool(np.all(frames[1:] > frames[:-1])))):
+        fc.update()
     return fc
 
 

@@ -140,7 +140,7 @@ def forget_cache():
     _cache.clear()
 
 
-def actor_library(obj, need_transitions=False):
+def actor_library(obj, need_transitions=False, scene=None):
     """``(row, Library)`` of the actor ``obj``.
 
     Raises
@@ -151,7 +151,7 @@ def actor_library(obj, need_transitions=False):
         without transitions.
     """
     settings = obj.video_sprites_actor
-    scene = bpy.context.scene
+    scene = bpy.context.scene if scene is None else scene
     if not settings.library:
         raise VideoSpritesError(f"actor {obj.name!r} has no sprite library: choose one in its Actor panel",
                                 actor=obj.name)

@@ -578,7 +578,7 @@ def spec_from_scene(scene, depsgraph=None, objects=None, seed=None, time_limit=N
     actors, exports = [], []
     used_ids, sources, warnings = set(), {}, []
     for obj in chosen:
-        item, lib = actor_library(obj, need_transitions=True)
+        item, lib = actor_library(obj, need_transitions=True, scene=scene)
         if abs(lib.fps - fps) > _RELATIVE_FPS * max(lib.fps, fps):
             _fail(obj, None, f"the scene runs at {_fmt_fps(fps)} fps but library {item.name!r} was filmed at "
                              f"{_fmt_fps(lib.fps)} fps: set the scene's frame rate to {_fmt_fps(lib.fps)} fps "

@@ -270,3 +270,21 @@ def test_label_session_and_retrain_run_as_jobs(addon, library):
     assert session.classifier is not old and session.trained_on_labels
     assert 0 <= state.label_cv <= 1
     assert reports[-1][0] == {"INFO"} and reports[-1][1].startswith("trained on 4 labels")
+
+
+def test_a_cancelled_retrain_keeps_the_session_as_it_was(addon, library):
+    assert bpy.ops.video_sprites.label_transitions() == {"FINISHED"}
+    label_mod = operators_mod(addon, "label_transitions")
+    session = label_mod.session_for(os.path.normpath(library))
+    before = (session.classifier, session.current, session.margin)
+    calls = []
+
+    def cancel():  # Esc arrives while the classifier is being fitted
+        calls.append(None)
+        return len(calls) > 1
+
+    work = label_mod._retrain_work(session)
+    with pytest.raises(core(addon, "errors").Cancelled):
+        work(lambda f, m="": None, cancel, lambda v: None)
+    assert len(calls) == 2  # it got past the first check: retrain ran, then was undone
+    assert (session.classifier, session.current, session.margin) == before

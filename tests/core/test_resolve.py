@@ -70,11 +70,11 @@ def test_a_path_also_given_on_the_command_line_is_the_same_library(libs, opened)
 def test_cache_reuses_open_libraries(libs, opened):
     root, a, b = libs
     lib_b = load_library(b)
-    cache = {os.path.abspath(b): lib_b}
+    cache = {os.path.abspath(b) + os.sep: lib_b}  # spelt with a trailing separator: the same folder
     res = resolve_spec(SPEC, [a], base_dir=str(root / "specs"), cache=cache)
     assert res.libraries[1] is lib_b
     assert opened == [os.path.abspath(a)]
-    assert cache == {os.path.abspath(b): lib_b}
+    assert cache == {os.path.abspath(b) + os.sep: lib_b}
 
 
 def test_tags_come_from_the_actor_library(libs):

@@ -215,7 +215,7 @@ def test_held_back_snapshot_is_shown_once_its_interval_passed(solved):
 
 def test_cancel_keeps_the_best_so_far(lib):
     shots = []
-    spec = _spec(lib, max_iterations=None, patience=100000, init="random")
+    spec = _spec(lib, max_iterations=None, patience=100000, init="random", time_limit=20.0)
     res = solve_animation(spec, [lib], on_snapshot=lambda tracks, total: shots.append(total), snapshot_interval=0.0,
                           cancel=lambda: len(shots) >= 3, keep_best_on_cancel=True)
     assert res.stats["stopped"] == "cancelled"
