@@ -114,7 +114,7 @@ def _store_costs(settings, rows, sources):
         item = settings.costs.add()
         uid = row.get("id")
         item.name = _cost_name(row, sources)
-        item.kind = str(sources[uid][2]) if uid is not None and uid in sources else str(row.get("type", ""))
+        item.kind = str(row.get("type", ""))
         item.uid = "" if uid is None else str(uid)
         item.actors = ", ".join(str(a) for a in row.get("actors", ()))
         item.cost = float(row.get("cost", 0.0))

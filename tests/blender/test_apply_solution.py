@@ -218,7 +218,7 @@ def test_store_and_reload_the_solution(addon, library, tmp_path):
     assert json.loads(text.as_string()) == sol.to_dict()
     rows = [(c.name, c.kind, c.uid, c.actors, c.cost, c.unmet, c.reason) for c in settings.costs]
     assert rows == [("smoothness of A", "smoothness", "", "A", 1.5, False, ""),
-                    ("Walk the loop (A)", "PATH", "c7", "A", 30.0, True, "ends 0.4 m from the path's end")]
+                    ("Walk the loop (A)", "path", "c7", "A", 30.0, True, "ends 0.4 m from the path's end")]
     assert settings.total_cost == pytest.approx(31.5) and settings.solve_stopped == "patience"
     image = bpy.data.images[settings.convergence_image]
     assert image.packed_file is not None
