@@ -10,6 +10,8 @@ import json
 import math
 import os
 import sys
+import time
+import types
 
 import numpy as np
 import pytest
@@ -185,3 +187,56 @@ def test_exported_spec_solves_on_the_command_line_and_loads_back(addon, motion_l
     frames = [f["frame"] for f in sol["actors"][0]["frames"]]
     np.testing.assert_allclose(_track(obj, frames), want, atol=1e-5)
     assert [c.uid for c in scene.video_sprites.costs if c.kind == "path"] == [data["constraints"][0]["id"]]
+
+
+def _shell(addon, reports):
+    """The Solve operator on BackgroundJob's modal shell, without Blender's event loop (no window
+    in background mode): the test starts the job and sends the timer and key events."""
+    job_mod = _mod(addon, "operators._job")
+    op = _mod(addon, "operators.solve").VIDEO_SPRITES_OT_solve
+
+    class Shell(job_mod.BackgroundJob):
+        job_label = op.job_label
+        prepare, finish, improved, failed = op.prepare, op.finish, op.improved, op.failed
+
+        def report(self, kind, message):
+            reports.append((set(kind), message))
+
+    return Shell()
+
+
+def _event(kind):
+    return types.SimpleNamespace(type=kind, value="PRESS")
+
+
+def test_live_solve_moves_the_actor_and_esc_keeps_the_best_so_far(addon, motion_library):
+    scene = _setup(addon, motion_library, patience=100000)  # would run for minutes unless stopped
+    obj = _actor(addon, "walker", (0.0, 0.0))
+    assert bpy.ops.video_sprites.add_path(shape="CIRCLE", size=0.2) == {"FINISHED"}
+    context = bpy.context
+    reports = []
+    op = _shell(addon, reports)
+    op.start_job(context, op.prepare(context))
+    assert context.window_manager.video_sprites_job.running
+    # timer ticks until an improvement has been keyed onto the actor while the solve goes on
+    deadline = time.monotonic() + 120
+    while not obj.video_sprites_actor.solved:
+        assert time.monotonic() < deadline, "no live improvement within 2 minutes"
+        assert op.modal(context, _event("TIMER")) == {"RUNNING_MODAL"}
+        time.sleep(0.05)
+    assert op._job.running and scene.video_sprites.total_cost < 0  # live keys, nothing stored yet
+    # a click in the viewport passes through; Esc stops
+    assert op.modal(context, _event("LEFTMOUSE")) == {"PASS_THROUGH"}
+    assert op.modal(context, _event("ESC")) == {"RUNNING_MODAL"}
+    assert op._job.join(60)
+    assert op.modal(context, _event("TIMER")) == {"FINISHED"}
+    assert not context.window_manager.video_sprites_job.running
+    assert scene.video_sprites.solve_stopped == "cancelled"
+    assert any("kept the best so far" in m for _, m in reports)
+    # what is keyed is what is stored: the best so far, not the state at the moment of Esc
+    sol = json.loads(bpy.data.texts[scene.video_sprites.solution_text].as_string())
+    frames = [f["frame"] for f in sol["actors"][0]["frames"]]
+    want = np.array([f["position"] for f in sol["actors"][0]["frames"]])
+    np.testing.assert_allclose(_track(obj, frames), want, atol=1e-6)
+    assert sol["stats"]["stopped"] == "cancelled"
+    assert sol["total_cost"] <= sol["history"][0][2]

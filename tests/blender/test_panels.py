@@ -1,0 +1,145 @@
+"""The sidebar panels draw without a window: every property they show exists and every button's
+operator is registered, for each state a panel has (no actor, an actor with each kind of
+constraint, a solved scene, the tag browser)."""
+
+import importlib
+import os
+import sys
+
+import pytest
+
+import bpy
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
+from motion_library import make_motion_library  # noqa: E402
+
+
+class _Props:
+    """What ``layout.operator`` returns: accepts only the operator's own properties."""
+
+    def __init__(self, idname):
+        module, _, name = idname.partition(".")
+        self._rna = getattr(getattr(bpy.ops, module), name).get_rna_type()
+
+    def __setattr__(self, key, value):
+        if key != "_rna":
+            assert key in self._rna.properties, f"operator {self._rna.identifier} has no property {key!r}"
+        object.__setattr__(self, key, value)
+
+
+class Layout:
+    """Records a panel's drawing and checks each ``prop``/``operator``/``template_list`` call."""
+
+    def __init__(self, log):
+        self.log = log
+        self.use_property_split = False
+        self.enabled = True
+        self.scale_y = 1.0
+
+    def _check_prop(self, data, name):
+        assert name in data.bl_rna.properties, f"{data.bl_rna.identifier} has no property {name!r}"
+
+    def prop(self, data, name, **kw):
+        self._check_prop(data, name)
+        self.log.append(("prop", name))
+
+    def prop_search(self, data, name, search_data, search_name, **kw):
+        self._check_prop(data, name)
+        self._check_prop(search_data, search_name)
+        self.log.append(("prop_search", name))
+
+    def operator(self, idname, **kw):
+        module, _, name = idname.partition(".")
+        assert hasattr(bpy.types, f"{module.upper()}_OT_{name}"), f"no operator {idname}"
+        self.log.append(("operator", idname))
+        return _Props(idname)
+
+    def menu(self, idname, **kw):
+        assert hasattr(bpy.types, idname), f"no menu {idname}"
+        self.log.append(("menu", idname))
+
+    def template_list(self, list_type, list_id, data, name, active_data, active_name, **kw):
+        assert hasattr(bpy.types, list_type), f"no UIList {list_type}"
+        self._check_prop(data, name)
+        self._check_prop(active_data, active_name)
+        self.log.append(("list", name))
+
+    def template_icon(self, icon_value=0, scale=1.0):
+        self.log.append(("icon", icon_value))
+
+    def label(self, text="", icon="NONE"):
+        self.log.append(("label", text))
+
+    def icon(self, data):
+        return bpy.types.UILayout.icon(data)
+
+    def progress(self, **kw):
+        self.log.append(("progress", kw.get("text")))
+
+    def separator(self, **kw):
+        pass
+
+    def row(self, **kw):
+        return self
+
+    column = box = row
+
+
+def draw(addon, module, panel):
+    cls = getattr(importlib.import_module(f"{addon.__name__}.panels.{module}"), panel)
+    if hasattr(cls, "poll") and not cls.poll(bpy.context):
+        return None
+    log = []
+    cls.draw(type("Panel", (), {"layout": Layout(log)})(), bpy.context)
+    return log
+
+
+@pytest.fixture(scope="module")
+def library_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("panels") / "walk.sprites"
+    make_motion_library(str(path), 400, seed=1)
+    return str(path)
+
+
+def test_panels_draw_in_every_state(addon, library_path):
+    scene = bpy.context.scene
+    scene.render.fps = 30
+    assert "Select a sprite actor to edit it" in [t for k, t in draw(addon, "actor_panel", "VSPRITES_PT_actor")
+                                                  if k == "label"]
+    assert draw(addon, "actor_panel", "VSPRITES_PT_constraints") is None
+    draw(addon, "main_panel", "VSPRITES_PT_main")
+    draw(addon, "solve_panel", "VSPRITES_PT_solve")
+
+    importlib.import_module(f"{addon.__name__}.scene.libraries").add_library(scene, library_path)
+    assert bpy.ops.video_sprites.add_actor() == {"FINISHED"}
+    obj = bpy.context.active_object
+    log = draw(addon, "actor_panel", "VSPRITES_PT_actor")
+    assert ("prop_search", "library") in log
+    for kind in ("PATH", "LOCATION", "AVOID", "FOLLOW", "POSE", "LENGTH", "SPEED"):
+        assert bpy.ops.video_sprites.constraint_add(kind=kind) == {"FINISHED"}
+        row = obj.video_sprites_actor.constraints[obj.video_sprites_actor.active_constraint]
+        for mode in ("NONE", "RANGE", "MARKER"):
+            row.window_mode = mode
+            log = draw(addon, "actor_panel", "VSPRITES_PT_constraints")
+            assert ("prop", "kind") in log
+        if kind == "LOCATION":
+            row.target_mode = "POINT"
+            assert ("prop", "point") in draw(addon, "actor_panel", "VSPRITES_PT_constraints")
+        if kind == "AVOID":
+            row.avoid_mode = "COLLECTION"
+            assert ("prop", "collection") in draw(addon, "actor_panel", "VSPRITES_PT_constraints")
+
+    # a solved scene: costs, the reason of an unmet row, the convergence picture
+    for _ in range(len(obj.video_sprites_actor.constraints)):
+        bpy.ops.video_sprites.constraint_remove()
+    assert bpy.ops.video_sprites.add_path(shape="LINE", size=0.5) == {"FINISHED"}
+    scene.video_sprites.patience = 50
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    log = draw(addon, "solve_panel", "VSPRITES_PT_solve")
+    assert ("list", "costs") in log and ("operator", "video_sprites.select_constraint") in log
+    assert any(k == "icon" for k, _ in log)
+    assert any(k == "label" and t.startswith("Total cost") for k, t in log)
+
+    assert bpy.ops.video_sprites.browse_sprites() == {"FINISHED"}
+    log = draw(addon, "actor_panel", "VSPRITES_PT_tagging")
+    assert ("operator", "video_sprites.tag_range") in log and any(k == "icon" for k, _ in log)
