@@ -73,6 +73,7 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
             self.report({"WARNING"}, warning)
         self._made = made
         self._live = False
+        self._applied = {}  # what the live updates keyed last, so unchanged actors are skipped
 
         def work(progress, cancel, improve):
             result = solve_animation(resolved.spec, resolved.libraries, progress=progress, cancel=cancel,
@@ -84,7 +85,7 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
 
     def improved(self, context, value):
         tracks, total = value
-        apply_solution.apply_tracks(context.scene, tracks)
+        apply_solution.apply_tracks(context.scene, tracks, previous=self._applied)
         self._live = True
         context.window_manager.video_sprites_job.message = f"cost {total:.6g}"
 

@@ -49,7 +49,7 @@ def _checked(track):
     return name, frames, sprites, positions
 
 
-def apply_tracks(scene, tracks):
+def apply_tracks(scene, tracks, previous=None):
     """Keyframe solved tracks onto the scene's actors and show their current sprites.
 
     Parameters
@@ -61,6 +61,11 @@ def apply_tracks(scene, tracks):
         ground), e.g. :class:`core.solution.ActorSolution`. Each goes to the
         actor object of that name; tracks without one are skipped (the artist
         may have deleted an actor while the solve ran).
+    previous : dict, optional
+        What the caller applied last, name -> (frames, sprites, positions);
+        tracks equal to their entry are skipped and the dict is updated. A
+        live solve keeps one per run: between two updates most actors of a
+        crowd did not change.
 
     Returns
     -------
@@ -79,6 +84,12 @@ def apply_tracks(scene, tracks):
         obj = scene.objects.get(name)
         if obj is None or not obj.video_sprites_actor.is_actor:
             continue
+        if previous is not None:
+            last = previous.get(name)
+            if (last is not None and np.array_equal(last[0], frames) and np.array_equal(last[1], sprites)
+                    and np.array_equal(last[2], positions)):
+                continue
+            previous[name] = (frames, sprites, positions)
         anchor = obj.location
         delta = positions - (anchor.x, anchor.y)
         curves = keyframes.fcurves(obj, create=True)

@@ -257,3 +257,19 @@ def test_stored_solution_edited_into_nonsense_is_an_error(addon, library):
     text.from_string(json.dumps({"format": "something else"}))
     with pytest.raises(errors.VideoSpritesError, match="not a solution file"):
         apply.stored_solution(scene)
+
+
+def test_live_updates_skip_actors_whose_track_did_not_change(addon, library):
+    apply = mod(addon, "scene.apply_solution")
+    a = make_actor(addon, "A", (0.0, 0.0, 0.0))
+    b = make_actor(addon, "B", (0.0, 0.0, 0.0))
+    scene = bpy.context.scene
+    previous = {}
+    assert apply.apply_tracks(scene, [track("A"), track("B")], previous=previous) == [a, b]
+    # B changed, A did not: only B is keyed again
+    moved = track("B", phase=2.0)
+    assert apply.apply_tracks(scene, [track("A"), moved], previous=previous) == [b]
+    assert_follows(addon, b, moved, library, (1, 15, 30))
+    assert_follows(addon, a, track("A"), library, (1, 15, 30))
+    # without the dict every track is keyed
+    assert apply.apply_tracks(scene, [track("A"), moved]) == [a, b]
