@@ -134,6 +134,19 @@ def main():
         t_all = median_ms(lambda tr: apply_solution.apply_tracks(scene, tr),
                           lambda k: tracks_for(names, args.frames, n_sprites, k + 100), args.repeat)
 
+        # A live solve's update: the solve operator passes the dict of what it keyed last, so
+        # actors whose track did not change are skipped; here an eighth of them changed.
+        previous = {}
+        apply_solution.apply_tracks(scene, tracks_for(names, args.frames, n_sprites, 200), previous=previous)
+
+        def some_changed(k):
+            tr = tracks_for(names, args.frames, n_sprites, 200)
+            changed = tracks_for(names, args.frames, n_sprites, 300 + k)
+            return [changed[i] if i % 8 == k % 8 else t for i, t in enumerate(tr)]
+
+        t_some = median_ms(lambda tr: apply_solution.apply_tracks(scene, tr, previous=previous), some_changed,
+                           args.repeat)
+
         def step_frame(k):
             scene.frame_current = 2 + k  # no handler: refresh() below does its work
             return scene
@@ -148,6 +161,7 @@ def main():
         print(f"  apply_tracks, positions only:      {t_keys:7.2f} ms  ({t_keys / BUDGET_MS:.2f} x the "
               f"{BUDGET_MS:.0f} ms budget)")
         print(f"  apply_tracks, every sprite new:    {t_all:7.2f} ms  ({t_all / BUDGET_MS:.2f} x the budget)")
+        print(f"  live update, {n // 8} of {n} changed:     {t_some:7.2f} ms  ({t_some / BUDGET_MS:.2f} x the budget)")
         print(f"  preview refresh, {n} sprites new:   {t_refresh:7.2f} ms  ({t_refresh / n * 1e3:.0f} us per actor)")
         print(f"  frame_set with the handler:        {t_frame_set:7.2f} ms")
         print(f"  refresh with nothing new: {written} images written")
