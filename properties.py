@@ -154,6 +154,8 @@ class VSPRITES_PG_actor(bpy.types.PropertyGroup):
     # Shown sprite; keyframed (constant) by a solve, read by the viewport preview.
     sprite: IntProperty(name="Sprite", default=0, min=0)
     solved: BoolProperty(name="Solved", default=False)
+    # Set by a bake: the plane shows its image sequence (scene/bake.py).
+    baked: BoolProperty(name="Baked", default=False)
 
 
 class VSPRITES_PG_cost(bpy.types.PropertyGroup):
@@ -186,6 +188,16 @@ class VSPRITES_PG_scene(bpy.types.PropertyGroup):
     solve_stopped: StringProperty(name="Stopped")
     solution_text: StringProperty(name="Solution", description="Text datablock holding the stored solution JSON")
     convergence_image: StringProperty(name="Convergence", description="Image of the cost history")
+    # bake and render settings (scene/bake.py, scene/render.py)
+    bake_folder: StringProperty(name="Bake Folder", default="//sprites", subtype="DIR_PATH",
+                                description="Folder of the baked image sequences, one sub-folder per actor")
+    render_engine: EnumProperty(name="Engine", default="CYCLES", items=(
+        ("CYCLES", "Cycles", "Path traced; the ground can be a shadow catcher"),
+        ("EEVEE", "EEVEE", "Rasterized; no shadow catcher, sprites sorted per object"),
+    ))
+    render_samples: IntProperty(name="Samples", default=16, min=1, soft_max=256)
+    render_output: StringProperty(name="Output", default="//render", subtype="DIR_PATH",
+                                  description="Folder of the rendered frames, the movie and the contact sheet")
 
 
 class VSPRITES_PG_job(bpy.types.PropertyGroup):
@@ -194,6 +206,9 @@ class VSPRITES_PG_job(bpy.types.PropertyGroup):
     running: BoolProperty(default=False)
     label: StringProperty(default="")
     message: StringProperty(default="")
+    # the last job's error, shown in the panels until the next job starts
+    error: StringProperty(default="")
+    error_label: StringProperty(default="")
     progress: FloatProperty(default=0.0, min=0.0, max=1.0, subtype="FACTOR")
 
 

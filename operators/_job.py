@@ -78,14 +78,21 @@ class BackgroundJob:
     def failed(self, context, message):
         """Called on the main thread when the work failed or was cancelled (default: nothing)."""
 
+    def _refuse(self, context, message):
+        """Report an error in the status bar and keep it for the panels until the next run."""
+        state = context.window_manager.video_sprites_job
+        state.error, state.error_label = message, self.job_label
+        self.report({"ERROR"}, message)
+        return {"CANCELLED"}
+
     # -- synchronous ------------------------------------------------------------
     def execute(self, context):
         """Run the work here and now (scripts, ``blender -b``, tests)."""
+        context.window_manager.video_sprites_job.error = ""
         try:
             work = self.prepare(context)
         except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+            return self._refuse(context, str(err))
         try:
             value = work(_no_progress, _never, lambda v: self.improved(context, v))
         except Cancelled:
@@ -100,11 +107,11 @@ class BackgroundJob:
 
     # -- modal --------------------------------------------------------------------
     def invoke(self, context, event):
+        context.window_manager.video_sprites_job.error = ""
         try:
             work = self.prepare(context)
         except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+            return self._refuse(context, str(err))
         self.start_job(context, work)
         wm = context.window_manager
         self._timer = wm.event_timer_add(_TIMER_STEP, window=context.window)
@@ -182,8 +189,7 @@ class BackgroundJob:
 
     def _end_failed(self, context, message):
         self.failed(context, message)
-        self.report({"ERROR"}, message)
-        return {"CANCELLED"}
+        return self._refuse(context, message)
 
     def _end_cancelled(self, context):
         self.failed(context, "cancelled")

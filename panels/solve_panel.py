@@ -4,7 +4,14 @@
 scene layer when a solve ends or a solution is loaded).
 """
 
+import textwrap
+
 import bpy
+
+
+def _wrap(text, width=48):
+    """A long message as panel-sized lines (labels do not wrap)."""
+    return textwrap.wrap(text, width) or [""]
 
 
 class VSPRITES_UL_costs(bpy.types.UIList):
@@ -40,6 +47,11 @@ class VSPRITES_PT_solve(bpy.types.Panel):
         row.operator("video_sprites.solve", icon="PLAY")
         if job.running and job.label == "Solve":
             layout.label(text=f"{job.progress * 100:.0f}%  {job.message}  (Esc stops, keeps the best)")
+        if job.error and job.error_label == "Solve":
+            box = layout.box()
+            box.alert = True
+            for i, line in enumerate(_wrap(job.error)):
+                box.label(text=line, icon="ERROR" if i == 0 else "BLANK1")
         row = layout.row(align=True)
         row.operator("video_sprites.export_spec", icon="EXPORT")
         row.operator("video_sprites.load_solution", icon="IMPORT")

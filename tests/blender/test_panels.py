@@ -34,6 +34,7 @@ class Layout:
         self.log = log
         self.use_property_split = False
         self.enabled = True
+        self.alert = False
         self.scale_y = 1.0
 
     def _check_prop(self, data, name):
@@ -133,6 +134,15 @@ def test_panels_draw_in_every_state(addon, library_path):
     for _ in range(len(obj.video_sprites_actor.constraints)):
         bpy.ops.video_sprites.constraint_remove()
     assert bpy.ops.video_sprites.add_path(shape="LINE", size=0.5) == {"FINISHED"}
+    curve = obj.video_sprites_actor.constraints[0].curve
+    # a refused solve: the reason stays in the panel until the next one
+    obj.video_sprites_actor.constraints[0].curve = None
+    with pytest.raises(RuntimeError):
+        bpy.ops.video_sprites.solve()
+    labels = [t for k, t in draw(addon, "solve_panel", "VSPRITES_PT_solve") if k == "label"]
+    assert any("curve" in t for t in labels), labels
+
+    obj.video_sprites_actor.constraints[0].curve = curve
     scene.video_sprites.patience = 50
     assert bpy.ops.video_sprites.solve() == {"FINISHED"}
     log = draw(addon, "solve_panel", "VSPRITES_PT_solve")
