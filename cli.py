@@ -2,8 +2,11 @@
 
 from .core import cli as _core_cli
 
-#: subcommands that live outside core (relative module names from this package)
-BLENDER_COMMANDS = {}
+#: subcommands that live outside core (relative module names from this package); their
+#: modules import bpy only when they run, so ``--help`` and core's commands work without it
+BLENDER_COMMANDS = {
+    "animate": ".animate",
+}
 
 
 def main(argv=None):

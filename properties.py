@@ -33,6 +33,18 @@ def _is_curve(self, obj):
     return obj.type == "CURVE"
 
 
+def _actor_library_changed(self, context):
+    # The plane takes the new library's metric size and sprites at once.
+    from .scene import actors, libraries
+
+    item = libraries.library_item(context.scene, self.library)
+    if item is not None and self.is_actor:
+        try:
+            actors.set_library(self.id_data, item)
+        except Exception as err:  # an update callback cannot report; Solve names the problem later
+            print(f"Video Sprites: actor {self.id_data.name!r}: {err}")
+
+
 def _browser_changed(self, context):
     # The browser image follows the slider; the scene layer owns the pixels.
     from .scene import browser
@@ -92,7 +104,7 @@ class VSPRITES_PG_constraint(bpy.types.PropertyGroup):
         ("MARKER", "Marker", "From a timeline marker, for a duration"),
     ))
     frame_start: IntProperty(name="Start", default=1)
-    frame_end: IntProperty(name="End", default=100, description="First frame after the window")
+    frame_end: IntProperty(name="End", default=100, description="Last frame of the window (inclusive)")
     marker: StringProperty(name="Marker", description="Timeline marker where the window opens")
     duration: FloatProperty(name="Duration", default=1.0, min=0.0, unit="TIME_ABSOLUTE",
                             description="Length of the window after the marker, in seconds")
@@ -137,7 +149,8 @@ class VSPRITES_PG_actor(bpy.types.PropertyGroup):
     """A sprite actor's settings, on its plane object."""
 
     is_actor: BoolProperty(name="Sprite Actor", default=False)
-    library: StringProperty(name="Library", description="Name of a sprite library listed on the scene")
+    library: StringProperty(name="Library", description="Name of a sprite library listed on the scene",
+                            update=_actor_library_changed)
     # The object's own location is the anchor: where the actor starts (START) or ends (END).
     # A solve animates delta_location, so moving the object moves the anchor.
     fixed: EnumProperty(name="Fixed", default="START", items=(
@@ -180,7 +193,8 @@ class VSPRITES_PG_scene(bpy.types.PropertyGroup):
     patience: IntProperty(name="Patience", default=3000, min=10, soft_max=20000,
                           description="Failed tries in a row after which the solve counts as converged")
     selected_only: BoolProperty(name="Selected Only", default=False,
-                                description="Solve the selected actors; the others keep their solution")
+                                description="Solve the selected actors and the actors their constraints name "
+                                            "(leaders, actors to avoid); the rest keep their keys")
     # last solve
     costs: CollectionProperty(type=VSPRITES_PG_cost)
     active_cost: IntProperty(default=0)
@@ -189,14 +203,14 @@ class VSPRITES_PG_scene(bpy.types.PropertyGroup):
     solution_text: StringProperty(name="Solution", description="Text datablock holding the stored solution JSON")
     convergence_image: StringProperty(name="Convergence", description="Image of the cost history")
     # bake and render settings (scene/bake.py, scene/render.py)
-    bake_folder: StringProperty(name="Bake Folder", default="//sprites", subtype="DIR_PATH",
+    bake_folder: StringProperty(name="Bake Folder", default="//sprites", subtype="DIR_PATH", options=_RELATIVE_PATH,
                                 description="Folder of the baked image sequences, one sub-folder per actor")
     render_engine: EnumProperty(name="Engine", default="CYCLES", items=(
         ("CYCLES", "Cycles", "Path traced; the ground can be a shadow catcher"),
         ("EEVEE", "EEVEE", "Rasterized; no shadow catcher, sprites sorted per object"),
     ))
     render_samples: IntProperty(name="Samples", default=16, min=1, soft_max=256)
-    render_output: StringProperty(name="Output", default="//render", subtype="DIR_PATH",
+    render_output: StringProperty(name="Output", default="//render", subtype="DIR_PATH", options=_RELATIVE_PATH,
                                   description="Folder of the rendered frames, the movie and the contact sheet")
 
 

@@ -4,7 +4,8 @@ The modules are imported by name, in workflow order, so the import graph
 shows what depends on what: properties first (every PropertyGroup), then one
 module per user action, then the panels. ``register_classes_factory``
 registers them in that order and unregisters in reverse. Besides classes, the
-scene layer's viewport preview installs a frame-change handler and the
+scene layer's viewport preview installs its frame-change handlers, the library list a
+save handler (folders relative to the .blend), and the
 command line is registered with Blender.
 """
 
@@ -13,12 +14,15 @@ import bpy
 from . import cli, properties
 from .operators import (add_actor, constraints, export_spec, find_transitions, import_footage, label_transitions,
                         libraries, load_solution, solve, tag_sprites)
-from .panels import actor_panel, main_panel, solve_panel, transitions_panel
+from .operators import bake as bake_ops
+from .panels import actor_panel, main_panel, render_panel, solve_panel, transitions_panel
+from .scene import libraries as scene_libraries
 from .scene import preview
 
 #: every module that contributes classes, in registration order
 MODULES = (import_footage, libraries, find_transitions, label_transitions, tag_sprites, add_actor, constraints,
-           solve, export_spec, load_solution, main_panel, transitions_panel, actor_panel, solve_panel)
+           solve, export_spec, load_solution, main_panel, transitions_panel, actor_panel, solve_panel,
+           bake_ops, render_panel)
 
 CLASSES = tuple(properties.classes) + tuple(cls for mod in MODULES for cls in mod.classes)
 
@@ -35,6 +39,7 @@ def register():
     _register_classes()
     properties.register_pointers()
     preview.register()
+    scene_libraries.register()
     _cli_handle = bpy.utils.register_cli_command("video_sprites", _cli_handler)
 
 
@@ -43,6 +48,7 @@ def unregister():
     if _cli_handle is not None:
         bpy.utils.unregister_cli_command(_cli_handle)
         _cli_handle = None
+    scene_libraries.unregister()
     preview.unregister()
     label_transitions.forget_sessions()
     properties.unregister_pointers()

@@ -18,13 +18,14 @@ Thresholds:
 
 - stage 2, with labels: ``b2 / strictness``; ``strictness`` 1 is the boundary
   learned from the labels.
-- stage 2, without labels: ``1.25 * median D(k, k+1) / strictness`` over the
-  natural successor pairs: at strictness 1 a cut may be a quarter more visible
-  than a typical step from one frame to the next (then ``C <= 2.5 * median``);
-  2 keeps pairs at most 0.625 typical steps different. (The logistic boundary
-  between successors and random pairs lies about three typical steps out on
-  real footage: too loose. The factor 1.25 is measured on synthetic footage,
-  see ``docs/transitions.md``.)
+- stage 2, without labels: :func:`footage_threshold` divided by
+  ``strictness``: the geometric mean of ``1.25 * median D(k, k+1)`` over the
+  natural successor pairs (a typical frame step) and of the 1% quantile of
+  ``D`` over random pairs (how alike the library's most alike sprites are).
+  A frame step alone is too loose where poses change a lot from frame to
+  frame and too strict where the subject is slow; the near-duplicate level
+  alone is the reverse. (The logistic boundary between successors and random
+  pairs lies about three typical steps out on real footage: too loose.)
 - stage 1: chosen so that stage 1 passes a fraction ``stage1_recall`` (0.99)
   of the random calibration pairs (200,000) that stage 2 accepts. Stage 1
   only saves time; it should lose almost nothing that stage 2 would keep.
@@ -34,9 +35,9 @@ Training:
 - :func:`train_from_labels`: pairs labelled by a person (``i,j,acceptable`` CSV,
   :func:`read_labels`), as in the paper.
 - :func:`train_default`: no labels. Natural successors (contiguous footage
-  frames, the smoother half of them) are known-good pairs; random pairs are
-  the other class. The fit gives the weights; the threshold is 1.25 times the
-  median difference of one frame to the next.
+  frames, the most similar quarter of them by the sum of the scaled features)
+  are known-good pairs; random pairs are the other class. The fit gives the
+  weights; the threshold is :func:`footage_threshold`.
 
 Both report a stratified k-fold cross-validated accuracy.
 """
@@ -53,7 +54,7 @@ from .errors import VideoSpritesError
 from .features import CHEAP_FEATURES, FEATURE_NAMES
 
 __all__ = ["LinearStage", "TwoStageClassifier", "fit_logistic", "cross_validate", "sample_default_pairs",
-           "train_default", "train_from_labels", "read_labels", "write_labels", "LABELS_HEADER"]
+           "footage_threshold", "REFERENCE_STEPS", "REFERENCE_QUANTILE", "train_default", "train_from_labels", "read_labels", "write_labels", "LABELS_HEADER"]
 
 LABELS_HEADER = ("i", "j", "acceptable")
 _TRUE = {"1", "true", "yes", "y", "accept", "accepted", "acceptable"}
@@ -277,8 +278,52 @@ def _calibration_features(features, successor, n_pairs, seed):
     return features.pair_features(rand[:, 0], rand[:, 1])
 
 
-#: Without labels, a cut may be this many typical frame-to-frame steps visible (at strictness 1).
+#: Without labels, the frame-step scale: this many typical frame-to-frame steps (at strictness 1).
 REFERENCE_STEPS = 1.25
+#: Without labels, the near-duplicate scale: this quantile of the differences of random pairs.
+REFERENCE_QUANTILE = 0.01
+
+
+def footage_threshold(steps, random, strictness=1.0):
+    """The default stage-2 threshold from the footage's own differences.
+
+    The geometric mean of two scales of the footage, divided by ``strictness``:
+    ``REFERENCE_STEPS`` (1.25) times the median difference of one frame to the
+    next (``steps``), and the ``REFERENCE_QUANTILE`` (1%) quantile of the
+    differences of random pairs (``random``: how alike the most alike sprites
+    of the library are). Either alone fails on one kind of footage: where poses
+    change a lot from one frame to the next (a walk cycle with every second
+    pose dropped) a frame step is as large as a change of pose, and let wrong
+    poses in (precision 0.75); where the animal is slow (a mouse, 30 fps) a
+    frame step is tiny and left 36% of the sprites without a transition. The
+    geometric mean is scale-free and lies between them on both (see
+    ``docs/transitions.md``).
+
+    Parameters
+    ----------
+    steps : array_like
+        ``D`` of natural successor pairs.
+    random : array_like
+        ``D`` of random pairs.
+    strictness : float
+
+    Returns
+    -------
+    threshold : float
+    info : dict
+        Both scales, recorded with the classifier.
+    """
+    strictness = _check_strictness(strictness)
+    steps = np.asarray(steps, np.float64)
+    random = np.asarray(random, np.float64)
+    if steps.size == 0:
+        raise ValueError("need the differences of some natural successor pairs")
+    step = REFERENCE_STEPS * float(np.median(steps))
+    near = float(np.quantile(random, REFERENCE_QUANTILE)) if random.size else step
+    threshold = float(np.sqrt(max(step, 0.0) * max(near, 0.0))) / float(strictness)
+    return threshold, {"threshold_rule": "geometric mean of frame-step and near-duplicate scales",
+                       "frame_step_scale": step, "near_duplicate_scale": near,
+                       "near_duplicate_quantile": REFERENCE_QUANTILE}
 
 
 def _build(x_train, y_train, x_calib, scale, strictness, recall, l2, info, seed, cv=True, reference=None,
@@ -287,9 +332,9 @@ def _build(x_train, y_train, x_calib, scale, strictness, recall, l2, info, seed,
     w2, b2 = fit_logistic(xn, y_train, l2)
     w1, b1 = fit_logistic(xn[:, :CHEAP_FEATURES], y_train, l2)
     stage2 = LinearStage(w2, scale, b2 / strictness, b2)
+    extra = {}
     if reference is not None:
-        # relative to the typical visual difference of one frame to the next
-        stage2.threshold = REFERENCE_STEPS * float(np.median(stage2.score(reference))) / strictness
+        stage2.threshold, extra = footage_threshold(stage2.score(reference), stage2.score(x_calib), strictness)
     stage1 = LinearStage(w1, scale[:CHEAP_FEATURES], b1 / strictness, b1)
     # Random pairs stage 2 accepts are the pairs the search must find; while
     # too few of them are accepted, the training pairs stand in.
@@ -299,6 +344,7 @@ def _build(x_train, y_train, x_calib, scale, strictness, recall, l2, info, seed,
     s1 = stage1.score(x_calib[:, :CHEAP_FEATURES])
     stage1.threshold = _stage1_threshold(s1, accepted2, recall, stage1.threshold)
     info = dict(info)
+    info.update(extra)
     info.update(
         cv_accuracy=cross_validate(xn, y_train, seed=seed, l2=l2) if cv else None,
         cv_accuracy_stage1=cross_validate(xn[:, :CHEAP_FEATURES], y_train, seed=seed, l2=l2) if cv else None,
@@ -316,7 +362,7 @@ def _check_strictness(strictness):
 
 
 def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, stage1_recall=0.99, l2=0.03,
-                  good_quantile=0.5, cv=True, calibration_pairs=200000):
+                  good_quantile=0.25, cv=True, calibration_pairs=200000):
     """Learn a classifier from the footage itself, without labels.
 
     Parameters
@@ -325,8 +371,8 @@ def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, sta
     successor : ndarray (N,)
         Natural successors of the library.
     strictness : float
-        Higher keeps fewer pairs (stage-2 threshold: 1.25 times the median
-        ``D`` of natural successor pairs, divided by ``strictness``).
+        Higher keeps fewer pairs (stage-2 threshold: :func:`footage_threshold`
+        divided by ``strictness``).
     seed : int
         Seeds the random pairs and the cross-validation folds.
     n_pairs : int
@@ -336,8 +382,8 @@ def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, sta
     l2 : float
         L2 penalty of the logistic regressions.
     good_quantile : float
-        Fraction of natural successor pairs, the most similar ones, taken as
-        known-good.
+        Fraction of natural successor pairs, the most similar ones (by the
+        sum of the scaled features), taken as known-good.
     cv : bool
         Report 5-fold cross-validated accuracy (``info["cv_accuracy"]``).
     calibration_pairs : int
@@ -363,8 +409,15 @@ def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, sta
     # Footage has jerky moments too (fast motion, extraction glitches, cuts):
     # learn a first direction from all successors, then keep the smoother
     # ``good_quantile`` of them as the known-good class.
-    w, _ = fit_logistic(x / scale, y, l2)
-    score = np.einsum("pk,k->p", x[y] / scale, w)
+    #
+    # The first direction weighs every (scaled) feature alike. A fitted one
+    # may rest on one feature that tells successors from random pairs on its
+    # own (velocity, where the subject walks both ways), and the smoother half
+    # by that feature says nothing of the pose: on a walk cycle with turns it
+    # gave D = velocity only, and the cheapest transition of a sprite led to
+    # the right pose 28% of the time (99.7% with equal first weights and the
+    # smoothest quarter).
+    score = np.einsum("pk->p", x[y] / scale)
     smooth = score <= np.quantile(score, good_quantile)
     keep = np.r_[smooth, np.ones(len(rand), bool)]
     info = {"source": "default", "good_pairs": int(smooth.sum()), "successor_pairs": int(len(good)),

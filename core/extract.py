@@ -533,9 +533,11 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
                 raise VideoSpritesError(f"{clip.path}: no usable frames for {dests[k]} ({why})")
         report(progress, 0.98, "mirroring" if opts.mirror else "writing")
         kept = [len(w) for w in writers]
+        # The temporal median is the plate only for a still camera; a moving one has none.
+        plate = model.background if model.background is not None and not model.local else None
         for k, w in enumerate(writers):
             right = camera.right_on_ground(w.grounds)
-            w.finish(mirror=opts.mirror, camera_right=right, smooth=opts.smooth,
+            w.finish(mirror=opts.mirror, camera_right=right, smooth=opts.smooth, background=plate,
                      extra_manifest={"extraction": {"frames_read": frames_read, "kept": kept[k],
                                                     "dropped": dropped[k]}})
     except BaseException as exc:

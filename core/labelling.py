@@ -31,8 +31,8 @@ def least_certain_pairs(features, classifier, successor, labelled=None, count=1,
                         neighbours=32, seed=0):
     """Pairs whose stage-2 score lies closest to the stage-2 threshold.
 
-    Candidates are the ``neighbours`` nearest sprites (stage-1 metric, within
-    twice the stage-1 threshold) of ``sample`` randomly chosen sprites, so the
+    Candidates are the ``neighbours`` nearest sprites (stage-1 metric) of
+    ``sample`` randomly chosen sprites, so the
     cost does not grow with the library. Pairs of a sprite with itself or with
     its natural neighbours, and pairs already labelled, are skipped.
 
@@ -64,8 +64,10 @@ def least_certain_pairs(features, classifier, successor, labelled=None, count=1,
     k = int(min(neighbours, n - 1))
     if k < 1:
         return np.zeros((0, 2), np.int64), np.zeros(0)
-    radius = 2.0 * max(classifier.stage1.threshold, 0.0)
-    dist, idx = cKDTree(vec).query(vec[src], k=k + 1, p=1, distance_upper_bound=np.nextafter(radius, np.inf))
+    # No radius: the nearest sprites straddle the threshold however strict it is
+    # (within twice the stage-1 threshold, a walk cycle offered only matching
+    # poses once the default threshold fitted the footage, issue 13).
+    dist, idx = cKDTree(vec).query(vec[src], k=k + 1, p=1)
     a = np.broadcast_to(src[:, None], idx.shape)
     ok = (idx < n) & (idx != a)
     a, b = a[ok], idx[ok]

@@ -14,6 +14,10 @@ Layout (format version :data:`FORMAT_VERSION`)::
       source_frame.npy     (N,)         int32   frame index in the footage
       successor.npy        (N,)         int32   natural successor sprite, or -1 at the end of a run
       tags.json            {"tag name": [sprite indices]}   pose groups (optional)
+      background.png       the footage's temporal median background, BGR PNG at the
+                           footage's size: the plate sprites are rendered over
+                           (optional; none for a moving camera or alpha footage;
+                           manifest "background" names it)
       transitions/         written by :mod:`core.transitions` (optional)
 
 The billboard raster is ``raster["width"] x raster["height"]`` pixels at
@@ -34,11 +38,13 @@ import numpy as np
 from .atomic import atomic_write_json
 from .errors import VideoSpritesError
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "ARRAYS", "Library", "load_library", "file_sha256", "save_tags",
+__all__ = ["FORMAT", "FORMAT_VERSION", "BACKGROUND_PNG", "ARRAYS", "Library", "load_library", "file_sha256", "save_tags",
            "predecessors"]
 
 FORMAT = "video-sprites-library"
 FORMAT_VERSION = 1
+#: file name of the background plate in a library folder
+BACKGROUND_PNG = "background.png"
 
 #: name -> (dtype, trailing shape as a function of the raster (H, W))
 ARRAYS = {

@@ -10,11 +10,12 @@ existing library untouched.
 
 import os
 
+import cv2
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from .atomic import atomic_directory, atomic_write_json
-from .library import FORMAT, FORMAT_VERSION, predecessors, save_tags
+from .library import BACKGROUND_PNG, FORMAT, FORMAT_VERSION, predecessors, save_tags
 from .npystream import NpyStreamWriter
 
 __all__ = ["LibraryWriter", "mirror_displacement"]
@@ -124,7 +125,8 @@ class LibraryWriter:
         self._frame.append(int(source_frame))
         self._breaks.append(bool(new_run))
 
-    def finish(self, mirror=False, camera_right=(1.0, 0.0), tags=None, extra_manifest=None, smooth=0.0):
+    def finish(self, mirror=False, camera_right=(1.0, 0.0), tags=None, extra_manifest=None, smooth=0.0,
+               background=None):
         """Derive successors and displacements, mirror, and write the manifest.
 
         The library is renamed into place when the ``with`` block ends.
@@ -147,6 +149,9 @@ class LibraryWriter:
             ground points jitter by a pixel or two from frame to frame (the
             lowest point moves from foot to foot); unsmoothed, that jitter
             turns every walking sprite's direction by tens of degrees.
+        background : ndarray (H, W, 3), optional
+            The footage's background plate, BGR (uint8, or float in 0..255 as the
+            key's temporal median is), saved as ``background.png`` with the library.
         """
         n = len(self._frame)
         frames = np.asarray(self._frame, np.int64)
@@ -198,12 +203,18 @@ class LibraryWriter:
                 v = [int(i) for i in v]
                 full[k] = v + ([i + n for i in v] if mirror else [])
             save_tags(self.tmp, full)
+        if background is not None:
+            plate = np.clip(np.asarray(background, np.float32) + 0.5, 0, 255).astype(np.uint8) \
+                if np.asarray(background).dtype != np.uint8 else np.asarray(background)
+            if not cv2.imwrite(os.path.join(self.tmp, BACKGROUND_PNG), plate):
+                raise OSError(f"writing {BACKGROUND_PNG} in {self.tmp} failed")
         manifest = {
             "format": FORMAT, "version": FORMAT_VERSION, "count": int(total),
             "count_original": int(n), "mirrored": bool(mirror and n),
             "fps": self.fps, "raster": self.raster, "source": self.source,
             "params": self.params, "camera": self.camera,
             "arrays": {name: name + ".npy" for name in ["rgba", "shadow", *arrays]},
+            "background": BACKGROUND_PNG if background is not None else None,
         }
         manifest.update(extra_manifest or {})
         atomic_write_json(os.path.join(self.tmp, "manifest.json"), manifest)

@@ -18,6 +18,8 @@ Pipeline (:func:`find_transitions`):
    transition exists only if both pairs were kept (:func:`transition_costs`).
    Natural successors are always present at zero cost. A mirrored sprite is an
    ordinary frame; its natural successor is the mirror of its original's.
+   A repeat ``i -> i`` is kept only for a sprite that stands still
+   (:func:`drop_moving_repeats`).
 6. Saved with :func:`core.transition_store.save_transitions` (CSR, with the
    classifier weights and thresholds), plus ``transitions/structure.png``.
 """
@@ -39,7 +41,7 @@ from .progress import check_cancel, report
 from .transition_store import save_transitions
 
 __all__ = ["TransitionResult", "find_transitions", "stage1_candidates", "stage2_differences",
-           "transition_costs", "transition_stats", "structure_image", "write_structure_png",
+           "transition_costs", "drop_moving_repeats", "STILL", "transition_stats", "structure_image", "write_structure_png",
            "labels_path", "predecessors", "STRUCTURE_PNG", "NO_TRANSITIONS"]
 
 STRUCTURE_PNG = "structure.png"
@@ -212,6 +214,46 @@ def transition_costs(successor, a, b, d):
     indptr = np.zeros(n + 1, np.int64)
     np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
     return sp.csr_matrix((cost.astype(np.float32), cols.astype(np.int32), indptr), shape=(n, n))
+
+
+#: Metres per frame below which a sprite stands still (as in :mod:`core.control_costs`: 3 mm/s at 30 fps).
+STILL = 1e-4
+
+
+def drop_moving_repeats(costs, displacement, still=STILL):
+    """Remove the repeats ``i -> i`` of sprites that move.
+
+    Playing a moving sprite twice moves the actor twice by the same step
+    while the picture stands: a freeze that slides. A repeat is kept only
+    where the pose holds still (displacement under ``still`` metres per frame).
+
+    Parameters
+    ----------
+    costs : scipy.sparse.csr_matrix
+        ``(N, N)`` transition costs.
+    displacement : array_like (N, 2)
+        Ground displacement of each sprite, metres per frame.
+    still : float
+
+    Returns
+    -------
+    costs : scipy.sparse.csr_matrix
+        The same matrix without those repeats (explicit zeros kept).
+    dropped : int
+    """
+    disp = np.asarray(displacement, np.float64).reshape(-1, 2)
+    if disp.shape[0] != costs.shape[0]:
+        raise ValueError(f"{disp.shape[0]} displacements for {costs.shape[0]} sprites")
+    rows = np.repeat(np.arange(costs.shape[0]), np.diff(costs.indptr))
+    moving = np.hypot(disp[:, 0], disp[:, 1]) >= still
+    drop = (rows == costs.indices) & moving[rows]
+    if not drop.any():
+        return costs, 0
+    keep = ~drop
+    indptr = np.zeros(costs.shape[0] + 1, np.int64)
+    np.cumsum(np.bincount(rows[keep], minlength=costs.shape[0]), out=indptr[1:])
+    out = sp.csr_matrix((costs.data[keep], costs.indices[keep], indptr), shape=costs.shape)
+    return out, int(drop.sum())
 
 
 def _natural_mask(costs, successor):
@@ -391,11 +433,13 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
     t = time.perf_counter()
     report(progress, 0.9, "equation 1")
     costs = transition_costs(successor, a[kept], b[kept], d[kept])
+    costs, dropped_repeats = drop_moving_repeats(costs, lib.displacement)
     seconds["costs"] = time.perf_counter() - t
     considered = n * (n - 1) // 2
     stats = {"sprites": int(n), "pairs_considered": int(considered), "stage1_passed": int(len(a)),
              "stage1_rejection_ratio": float(1.0 - len(a) / considered),
-             "stage1_capped_sprites": int(capped), "stage2_kept": int(kept.sum())}
+             "stage1_capped_sprites": int(capped), "stage2_kept": int(kept.sum()),
+             "moving_repeats_dropped": int(dropped_repeats)}
     stats.update(transition_stats(costs, successor))
     stats["seconds"] = {k: round(v, 4) for k, v in seconds.items()}
     info = {"classifier": clf.to_json(), "stats": stats,

@@ -5,7 +5,7 @@ import bpy
 from bpy.props import EnumProperty, FloatProperty, StringProperty
 
 from ..properties import CONSTRAINT_KINDS
-from ..scene import constraint_rows
+from ..scene import actors, constraint_rows
 
 
 def _active_actor(context):
@@ -113,8 +113,8 @@ class VIDEO_SPRITES_OT_add_path(bpy.types.Operator):
 
     def execute(self, context):
         obj = _active_actor(context)
-        start = obj.matrix_world.translation
-        curve = constraint_rows.make_path_curve(context.collection or context.scene.collection, (start.x, start.y),
+        start = actors.anchor_world(obj)  # where it starts, not where a solve has it now
+        curve = constraint_rows.make_path_curve(context.collection or context.scene.collection, start[:2],
                                                 self.shape, self.size, name=f"{obj.name} Path")
         settings = obj.video_sprites_actor
         rows = settings.constraints

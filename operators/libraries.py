@@ -14,6 +14,7 @@ import bpy
 from bpy.props import IntProperty, StringProperty
 
 from ..core.errors import VideoSpritesError
+from ..scene import frame_rate
 from ..scene.libraries import (add_library, library_abspath, library_item, open_library, remove_library,
                                stored_path)
 
@@ -41,19 +42,6 @@ def _chosen_folder(op):
     if not op.directory:
         raise VideoSpritesError("choose a sprite library folder (the folder that holds manifest.json)")
     return os.path.normpath(os.path.abspath(bpy.path.abspath(op.directory)))
-
-
-def scene_fps(fps):
-    """``(render.fps, render.fps_base)`` that make a scene run at ``fps`` frames per second.
-
-    Blender's rate is ``fps / fps_base`` with an integer ``fps``: 25 is (25, 1),
-    NTSC's 30000/1001 is (30, 1.001).
-    """
-    fps = float(fps)
-    if not fps > 0:
-        raise VideoSpritesError(f"frame rate {fps} is not positive")
-    whole = max(1, round(fps))
-    return whole, whole / fps
 
 
 class VIDEO_SPRITES_OT_add_library(bpy.types.Operator):
@@ -203,7 +191,7 @@ class VIDEO_SPRITES_OT_match_frame_rate(bpy.types.Operator):
                 raise VideoSpritesError(f"the folder of library {item.name!r} ({path or 'not set'}) is gone; "
                                         "relink it in the Libraries list", path=path)
             fps = open_library(path).fps
-            whole, base = scene_fps(fps)
+            whole, base = frame_rate.render_rate(fps)
         except VideoSpritesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}

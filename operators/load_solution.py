@@ -12,11 +12,7 @@ from bpy_extras.io_utils import ImportHelper
 
 from ..core.errors import VideoSpritesError
 from ..core.solution import load_solution
-from ..scene import actors, apply_solution, constraint_rows
-
-
-def scene_fps(scene):
-    return scene.render.fps / scene.render.fps_base
+from ..scene import actors, apply_solution, constraint_rows, frame_rate, libraries
 
 
 def check_solution_fits(scene, solution, source):
@@ -26,11 +22,25 @@ def check_solution_fits(scene, solution, source):
     if len(missing) == len(solution.actors):
         raise VideoSpritesError(f"{source}: none of its actors ({', '.join(repr(m) for m in missing[:5])}) "
                                 "is a sprite actor of this scene", path=source)
-    if abs(solution.fps - scene_fps(scene)) > 1e-3 * solution.fps:
+    if not frame_rate.rates_agree(solution.fps, frame_rate.scene_fps(scene)):
         raise VideoSpritesError(f"{source} was solved at {solution.fps:g} fps but the scene runs at "
-                                f"{scene_fps(scene):g} fps; set the scene's frame rate to {solution.fps:g}",
+                                f"{frame_rate.scene_fps(scene):g} fps; set the scene's frame rate to "
+                                f"{solution.fps:g}",
                                 path=source)
-    return missing
+    warnings = []
+    for track in solution.actors:
+        if track.name in missing:
+            continue
+        obj = scene.objects[track.name]
+        _, lib = libraries.actor_library(obj, scene=scene)
+        if len(track.sprites) and int(track.sprites.max()) >= len(lib):
+            raise VideoSpritesError(f"{source}: actor {track.name!r} shows sprite {int(track.sprites.max())}, but "
+                                    f"its library {lib.path} has {len(lib)} sprites: the solution was made with "
+                                    "another library", path=source, actor=track.name)
+        if track.library and os.path.normpath(track.library) != os.path.normpath(lib.path):
+            warnings.append(f"actor {track.name!r} was solved with library {track.library}, "
+                            f"not its own {lib.path}")
+    return missing, warnings
 
 
 class VIDEO_SPRITES_OT_load_solution(bpy.types.Operator, ImportHelper):
@@ -55,18 +65,20 @@ class VIDEO_SPRITES_OT_load_solution(bpy.types.Operator, ImportHelper):
         path = os.path.abspath(bpy.path.abspath(self.filepath))
         try:
             solution = load_solution(path)
-            missing = check_solution_fits(scene, solution, path)
+            missing, warnings = check_solution_fits(scene, solution, path)
         except VideoSpritesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         kept = [a for a in solution.actors if a.name not in missing]
         apply_solution.apply_tracks(scene, kept)
         apply_solution.store_solution(scene, solution, constraint_rows.constraint_sources(scene))
+        for warning in warnings:
+            self.report({"WARNING"}, warning)
         if missing:
             self.report({"WARNING"}, f"no actor named {', '.join(repr(m) for m in missing)} in this scene; "
                                      "their tracks were left out")
-        self.report({"INFO"}, f"loaded {len(kept)} actor track(s) from {os.path.basename(path)}, "
-                              f"total cost {solution.total_cost:.6g}")
+        cost = "" if solution.total_cost is None else f", total cost {solution.total_cost:.6g}"
+        self.report({"INFO"}, f"loaded {len(kept)} actor track(s) from {os.path.basename(path)}{cost}")
         return {"FINISHED"}
 
 

@@ -15,13 +15,13 @@ from ..core.resolve import resolve_spec
 from ..core.solution import Solution, solve_animation
 from ..scene import actors, apply_solution, libraries, spec_from_scene
 from ..scene.constraint_rows import find_constraint
-from ._job import BackgroundJob
+from ._job import BackgroundJob, job_idle
 
 
 def point_at_error(context, err):
     """Make the actor and constraint row an error is about the active ones, so the panel shows them."""
     scene = context.scene
-    obj, index, _ = find_constraint(scene, getattr(err, "constraint_id", None))
+    obj, index, _ = find_constraint(scene, getattr(err, "constraint_id", None), actor=getattr(err, "actor", None))
     if obj is None and getattr(err, "actor", None):
         obj = scene.objects.get(err.actor)
     if obj is None or context.view_layer is None or obj.name not in context.view_layer.objects:
@@ -41,8 +41,7 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.window_manager.video_sprites_job.running:
-            cls.poll_message_set("Another Video Sprites job is running")
+        if not job_idle(cls, context):
             return False
         if not actors.actor_objects(context.scene):
             cls.poll_message_set("The scene has no sprite actor; add one first")
@@ -90,15 +89,19 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
         context.window_manager.video_sprites_job.message = f"cost {total:.6g}"
 
     def failed(self, context, message):
-        if getattr(self, "_live", False):
-            # Live keys were written: put back what the scene had before this solve.
-            scene = context.scene
+        if not getattr(self, "_live", False):
+            return
+        # Live keys were written: put back what the scene had before this solve.
+        scene = context.scene
+        try:
             before = apply_solution.stored_solution(scene)
-            if before is not None:
-                apply_solution.apply_tracks(scene, before.actors)
-            else:
-                objs = [scene.objects[n] for n in self._made.objects if n in scene.objects]
-                apply_solution.clear_solution(scene, objs)
+        except VideoSpritesError:
+            before = None
+        kept = set()
+        if before is not None:
+            kept = {obj.name for obj in apply_solution.apply_tracks(scene, before.actors)}
+        apply_solution.clear_solution(scene, [scene.objects[n] for n in self._made.objects
+                                              if n in scene.objects and n not in kept])
 
     def finish(self, context, solution):
         scene = context.scene

@@ -68,14 +68,14 @@ class VSPRITES_PT_actor(bpy.types.Panel):
         layout.label(text=f"{where} where the object stands (move it to move the {where[:-1]})", icon="INFO")
 
 
-def _draw_window(layout, row):
+def _draw_window(layout, context, row):
     layout.prop(row, "window_mode")
     if row.window_mode == "RANGE":
         sub = layout.column(align=True)
         sub.prop(row, "frame_start", text="Window Start")
         sub.prop(row, "frame_end", text="End")
     elif row.window_mode == "MARKER":
-        layout.prop_search(row, "marker", bpy.context.scene, "timeline_markers", icon="MARKER")
+        layout.prop_search(row, "marker", context.scene, "timeline_markers", icon="MARKER")
         layout.prop(row, "duration")
 
 
@@ -122,7 +122,7 @@ def _draw_fields(layout, context, row):
         layout.prop(row, "strength")
         layout.prop(row, "reference_speed")
     if kind in {"PATH", "LOCATION", "FOLLOW", "POSE"} and not (kind == "LOCATION" and row.target_mode == "POINT"):
-        _draw_window(layout, row)
+        _draw_window(layout, context, row)
 
 
 class VSPRITES_PT_constraints(bpy.types.Panel):

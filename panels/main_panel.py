@@ -41,7 +41,8 @@ class VSPRITES_UL_libraries(bpy.types.UIList):
 
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
         row = layout.row(align=True)
-        row.prop(item, "name", text="", emboss=False, icon="RENDERLAYERS")
+        # A label, not an editable name: actors refer to their library by this name.
+        row.label(text=item.name, icon="RENDERLAYERS")
         row.label(text=str(item.count))
 
 
@@ -68,7 +69,8 @@ class VSPRITES_PT_main(bpy.types.Panel):
             if operator_registered(idname):
                 side.operator(idname, text="", icon=icon)
         if 0 <= settings.active_library < len(settings.libraries):
-            layout.prop(settings.libraries[settings.active_library], "path", text="")
+            # Shown, not edited here: Relink checks a new folder before taking it.
+            layout.label(text=settings.libraries[settings.active_library].path, icon="FILE_FOLDER")
             if operator_registered("video_sprites.match_frame_rate"):
                 layout.operator("video_sprites.match_frame_rate", icon="TIME")
         elif not settings.libraries:

@@ -19,6 +19,7 @@ import numpy as np
 import bpy
 
 from ..core.errors import VideoSpritesError
+from .images import write_rgba
 from .libraries import library_abspath, open_library
 
 __all__ = ["actor_objects", "create_actor", "set_library", "face_camera", "show_sprite", "preview_image",
@@ -45,6 +46,39 @@ def actor_objects(scene, selected_only=False):
             continue
         out.append(obj)
     return out
+
+
+def delta_to_world(obj):
+    """The 3x3 map from ``obj.delta_location`` to a world offset (numpy).
+
+    The solve keys ``delta_location``, which lives in the parent's space: the
+    identity without a parent, the parent's (and parent-inverse) linear part
+    with an object parent; for bone or vertex parents, the basis-to-world map
+    (exact while no constraint moves the actor).
+    """
+    if obj.parent is None:
+        return np.eye(3)
+    if obj.parent_type == "OBJECT":
+        m = obj.parent.matrix_world @ obj.matrix_parent_inverse
+    else:
+        m = obj.matrix_world @ obj.matrix_basis.inverted_safe()
+    return np.array(m.to_3x3(), np.float64)
+
+
+def anchor_world(obj):
+    """Where ``obj`` stands in the world without its solved ``delta_location`` (numpy, (3,)).
+
+    For an unparented actor that is its location; with an object parent, the
+    parent's world matrix (and parent-inverse) applied to it.
+    """
+    loc = np.array(obj.location, np.float64)
+    if obj.parent is None:
+        return loc
+    if obj.parent_type == "OBJECT":
+        m = np.array(obj.parent.matrix_world @ obj.matrix_parent_inverse, np.float64)
+    else:
+        m = np.array(obj.matrix_world @ obj.matrix_basis.inverted_safe(), np.float64)
+    return m[:3, :3] @ loc + m[:3, 3]
 
 
 def _raster_size(library):
@@ -189,8 +223,8 @@ def create_actor(context, library_item, name=None, location=None):
     image = _new_image(f"VS Sprite {obj.name}", library)
     mesh.materials.append(_new_material(f"VS Sprite {obj.name}", image))
     settings = obj.video_sprites_actor
+    settings.library = library_item.name  # before is_actor: the library's update callback waits for it
     settings.is_actor = True
-    settings.library = library_item.name
     settings.frame_start = scene.frame_start
     settings.frame_end = scene.frame_end
     settings.sprite = 0
@@ -218,7 +252,8 @@ def set_library(obj, library_item):
         if old.users == 0:
             bpy.data.meshes.remove(old)
     settings = obj.video_sprites_actor
-    settings.library = library_item.name
+    if settings.library != library_item.name:  # set from the panel, it is already; setting it calls us again
+        settings.library = library_item.name
     image = preview_image(obj)
     w, h, _, _ = _raster_size(library)
     if image is None:
@@ -254,15 +289,7 @@ def show_sprite(obj, library, sprite):
     uid = image.session_uid
     if _shown.get(uid) == key:
         return False
-    rgba = library.rgba[sprite]
-    h, w = rgba.shape[:2]
-    if tuple(image.size) != (w, h):
-        image.scale(w, h)
-    # Blender's rows run bottom first.
-    px = rgba[::-1].astype(np.float32)
-    px *= np.float32(1.0 / 255.0)
-    image.pixels.foreach_set(px.ravel())
-    image.update()
+    write_rgba(image, library.rgba[sprite])
     _shown[uid] = key
     return True
 

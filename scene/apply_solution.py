@@ -21,6 +21,7 @@ import numpy as np
 import bpy
 
 from ..core.errors import VideoSpritesError
+from ..core.plot import convergence_plot
 from . import actors, keyframes, preview
 from .images import rgba_to_image
 
@@ -90,17 +91,24 @@ def apply_tracks(scene, tracks, previous=None):
                     and np.array_equal(last[2], positions)):
                 continue
             previous[name] = (frames, sprites, positions)
-        anchor = obj.location
-        delta = positions - (anchor.x, anchor.y)
+        # The keys hold the offset from where the object stands (its anchor), in the parent's
+        # space where delta_location lives; the height stays the object's.
+        anchor = actors.anchor_world(obj)
+        world = np.column_stack([positions - anchor[:2], np.zeros(len(positions))])
+        delta = world @ np.linalg.inv(actors.delta_to_world(obj)).T
         curves = keyframes.fcurves(obj, create=True)
         keyframes.set_keys(obj, "delta_location", 0, frames, delta[:, 0], curves=curves)
         keyframes.set_keys(obj, "delta_location", 1, frames, delta[:, 1], curves=curves)
+        if obj.parent is not None:  # a tilted parent turns ground offsets into local z too
+            keyframes.set_keys(obj, "delta_location", 2, frames, delta[:, 2], curves=curves)
         keyframes.set_keys(obj, preview.SPRITE_PATH, 0, frames, sprites, curves=curves)
         if len(frames):
             # What the new keys say at the current frame, written now: the viewport
             # shows the update without waiting for a frame change.
             k = int(np.clip(np.searchsorted(frames, frame, side="right") - 1, 0, len(frames) - 1))
-            obj.delta_location[0], obj.delta_location[1] = delta[k]
+            obj.delta_location[0], obj.delta_location[1] = delta[k, :2]
+            if obj.parent is not None:
+                obj.delta_location[2] = delta[k, 2]
             obj.video_sprites_actor.sprite = int(sprites[k])
         obj.video_sprites_actor.solved = True
         keyed.append(obj)
@@ -135,14 +143,14 @@ def _store_costs(settings, rows, sources):
 
 
 def _store_plot(settings, history):
-    from ..core.plot import convergence_plot
-
     name = settings.convergence_image or CONVERGENCE_IMAGE
     image = rgba_to_image(name, convergence_plot(history))
     # A generated image's pixels are not saved with the .blend unless packed, and an
     # image nothing uses is not saved at all.
     image.pack()
     image.use_fake_user = True
+    if image.preview is not None:  # the panel shows the preview, which would keep the last solve's curve
+        image.preview.reload()
     settings.convergence_image = image.name
     return image
 

@@ -39,17 +39,26 @@ def add_constraint(obj, kind, name=None):
     row.uid = new_uid()
     for key, value in _DEFAULTS.get(kind, {}).items():
         setattr(row, key, value)
-    scene = bpy.context.scene
-    row.frame_start, row.frame_end = obj.video_sprites_actor.frame_start, obj.video_sprites_actor.frame_end + 1
-    row.at_frame = scene.frame_end if scene else row.frame_end
+    row.frame_start, row.frame_end = obj.video_sprites_actor.frame_start, obj.video_sprites_actor.frame_end
+    row.at_frame = obj.video_sprites_actor.frame_end
     row.min_length = max(1, obj.video_sprites_actor.frame_end - obj.video_sprites_actor.frame_start + 1)
     row.name = name or kind.title()
     obj.video_sprites_actor.active_constraint = len(rows) - 1
     return row
 
 
-def find_constraint(scene, uid):
-    """``(actor object, row index, row)`` of the constraint ``uid``, or ``(None, -1, None)``."""
+def find_constraint(scene, uid, actor=None):
+    """``(actor object, row index, row)`` of the constraint ``uid``, or ``(None, -1, None)``.
+
+    A duplicated actor copies its rows' ids; ``actor`` (a name) says which copy is meant.
+    """
+    if uid and actor:
+        obj = scene.objects.get(actor)
+        settings = getattr(obj, "video_sprites_actor", None) if obj is not None else None
+        if settings is not None and settings.is_actor:
+            for i, row in enumerate(settings.constraints):
+                if row.uid == uid:
+                    return obj, i, row
     if uid:
         for obj in scene.objects:
             settings = getattr(obj, "video_sprites_actor", None)

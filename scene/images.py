@@ -12,8 +12,21 @@ import bpy
 
 from ..core.transitions import STRUCTURE_PNG
 
-__all__ = ["rgba_to_image", "image_to_rgba", "load_image_file", "show_image", "load_structure_image",
+__all__ = ["write_rgba", "rgba_to_image", "image_to_rgba", "load_image_file", "show_image", "load_structure_image",
            "STRUCTURE_IMAGE"]
+
+
+def write_rgba(image, rgba):
+    """Write ``rgba`` (H, W, 4) uint8, top row first, into ``image``, resizing it when needed."""
+    rgba = np.asarray(rgba)
+    h, w = rgba.shape[:2]
+    if tuple(image.size) != (w, h):
+        image.scale(w, h)
+    px = rgba[::-1].astype(np.float32)
+    px *= np.float32(1.0 / 255.0)
+    image.pixels.foreach_set(px.ravel())
+    image.update()
+    return image
 
 #: name prefix of the picture of a library's transitions (``"VS Transitions <library folder>"``)
 STRUCTURE_IMAGE = "VS Transitions"
@@ -21,16 +34,11 @@ STRUCTURE_IMAGE = "VS Transitions"
 
 def rgba_to_image(name, rgba):
     """Write ``rgba`` (H, W, 4) uint8, top row first, into image ``name`` (made or resized as needed)."""
-    rgba = np.asarray(rgba)
-    h, w = rgba.shape[:2]
+    h, w = np.shape(rgba)[:2]
     image = bpy.data.images.get(name)
     if image is None:
         image = bpy.data.images.new(name, width=w, height=h, alpha=True)
-    elif tuple(image.size) != (w, h):
-        image.scale(w, h)
-    image.pixels.foreach_set((rgba[::-1].astype(np.float32) * (1.0 / 255.0)).ravel())
-    image.update()
-    return image
+    return write_rgba(image, rgba)
 
 
 def image_to_rgba(image):

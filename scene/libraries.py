@@ -15,7 +15,7 @@ from ..core.library import load_library
 from ..core.transition_store import has_transitions
 
 __all__ = ["library_item", "library_abspath", "stored_path", "active_library", "add_library", "remove_library",
-           "open_library", "actor_library", "forget_cache"]
+           "open_library", "actor_library", "forget_cache", "relative_paths", "register", "unregister"]
 
 _cache = {}
 
@@ -173,3 +173,40 @@ def actor_library(obj, need_transitions=False, scene=None):
             raise VideoSpritesError(f"actor {obj.name!r}: library {item.name!r} has no transitions yet; "
                                     "run Find Transitions on it", actor=obj.name, path=path)
     return item, lib
+
+
+def relative_paths(scene, blend_path):
+    """Store every library row of ``scene`` relative to ``blend_path``'s folder (``//...``).
+
+    Rows added before the .blend was first saved hold absolute folders;
+    Blender's own relative remap does not reach add-on properties.
+    """
+    folder = os.path.dirname(os.path.abspath(blend_path))
+    for item in scene.video_sprites.libraries:
+        path = library_abspath(item)
+        if not path:
+            continue
+        try:
+            rel = os.path.relpath(path, folder)
+        except ValueError:  # another drive on Windows
+            continue
+        item.path = "//" + rel.replace(os.sep, "/")
+
+
+@bpy.app.handlers.persistent
+def _save_pre(filepath, *_):
+    if not filepath:
+        return
+    for scene in bpy.data.scenes:
+        if hasattr(scene, "video_sprites"):
+            relative_paths(scene, filepath)
+
+
+def register():
+    if _save_pre not in bpy.app.handlers.save_pre:
+        bpy.app.handlers.save_pre.append(_save_pre)
+
+
+def unregister():
+    while _save_pre in bpy.app.handlers.save_pre:
+        bpy.app.handlers.save_pre.remove(_save_pre)

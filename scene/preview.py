@@ -115,8 +115,18 @@ def video_sprites_load(*_args):
         _refresh_quietly(scene)
 
 
+@persistent
+def video_sprites_undo(*_args):
+    # Undo and redo restore the sprite keys but not the pixels on show.
+    actors.forget_shown()
+    for scene in bpy.data.scenes:
+        _refresh_quietly(scene)
+
+
 _HANDLERS = ((bpy.app.handlers.frame_change_post, video_sprites_frame_change),
-             (bpy.app.handlers.load_post, video_sprites_load))
+             (bpy.app.handlers.load_post, video_sprites_load),
+             (bpy.app.handlers.undo_post, video_sprites_undo),
+             (bpy.app.handlers.redo_post, video_sprites_undo))
 
 
 def register():

@@ -17,13 +17,14 @@ from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
-from mathutils import Matrix
 from mathutils.geometry import interpolate_bezier
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..core.errors import VideoSpritesError
 from ..properties import CONSTRAINT_KINDS
+from .actors import delta_to_world
+from .frame_rate import fmt_fps, rates_agree, scene_fps
 from .libraries import actor_library, library_abspath
 
 __all__ = ["SceneSpec", "spec_from_scene"]
@@ -32,7 +33,6 @@ _KIND_LABEL = {item[0]: item[1] for item in CONSTRAINT_KINDS}
 # Ground points closer than this are one point (1 micrometre): a curve drawn
 # straight up projects onto repeats of the same spot.
 _SAME_POINT = 1e-6
-_RELATIVE_FPS = 1e-3
 
 
 @dataclass(frozen=True)
@@ -57,10 +57,6 @@ class SceneSpec:
     objects: tuple
     sources: dict
     warnings: tuple = field(default=())
-
-
-def _fmt_fps(fps):
-    return f"{fps:.4g}"
 
 
 def _label(con):
@@ -230,14 +226,8 @@ def _origin_xy(ev, dg):
 
 def _anchor_xy(ev, dg):
     # The solve keys delta_location; the anchor is where the object stands without it.
-    if ev.parent is None:
-        linear = Matrix.Identity(3)
-    elif ev.parent_type == "OBJECT":
-        linear = (ev.parent.matrix_world @ ev.matrix_parent_inverse).to_3x3()
-    else:  # bone or vertex parents: the basis-to-world map, exact without constraints
-        linear = (ev.matrix_world @ ev.matrix_basis.inverted_safe()).to_3x3()
-    p = ev.matrix_world.translation - linear @ ev.delta_location
-    return float(p.x), float(p.y)
+    p = np.array(ev.matrix_world.translation) - delta_to_world(ev) @ np.array(ev.delta_location)
+    return float(p[0]), float(p[1])
 
 
 def _curve_lines(ev, dg):
@@ -332,8 +322,9 @@ def _window(scene, obj, con, fps, span):
     if con.window_mode == "NONE":
         return None
     if con.window_mode == "RANGE":
-        w = (con.frame_start, con.frame_end)
-        what = f"its window (frames {w[0]} to {w[1]})"
+        # The panel's range is inclusive, like Blender's own frame ranges; the spec's is half-open.
+        w = (con.frame_start, con.frame_end + 1)
+        what = f"its window (frames {con.frame_start} to {con.frame_end})"
     else:
         if not con.marker:
             _fail(obj, con, "its window opens at a marker, but none is chosen; pick a timeline marker")
@@ -567,7 +558,7 @@ def spec_from_scene(scene, depsgraph=None, objects=None, seed=None, time_limit=N
         shorter than an Avoid distance between the same actors, a tag the
         library lacks, windows outside the actor's frames.
     """
-    fps = scene.render.fps / scene.render.fps_base
+    fps = scene_fps(scene)
     if depsgraph is None:
         if bpy.context.scene == scene:
             depsgraph = bpy.context.evaluated_depsgraph_get()
@@ -579,9 +570,9 @@ def spec_from_scene(scene, depsgraph=None, objects=None, seed=None, time_limit=N
     used_ids, sources, warnings = set(), {}, []
     for obj in chosen:
         item, lib = actor_library(obj, need_transitions=True, scene=scene)
-        if abs(lib.fps - fps) > _RELATIVE_FPS * max(lib.fps, fps):
-            _fail(obj, None, f"the scene runs at {_fmt_fps(fps)} fps but library {item.name!r} was filmed at "
-                             f"{_fmt_fps(lib.fps)} fps: set the scene's frame rate to {_fmt_fps(lib.fps)} fps "
+        if not rates_agree(lib.fps, fps):
+            _fail(obj, None, f"the scene runs at {fmt_fps(fps)} fps but library {item.name!r} was filmed at "
+                             f"{fmt_fps(lib.fps)} fps: set the scene's frame rate to {fmt_fps(lib.fps)} fps "
                              "(Output Properties > Format, or Match Frame Rate in the Video Sprites panel)",
                   path=library_abspath(item))
         s = obj.video_sprites_actor

@@ -269,3 +269,23 @@ def test_preview_register_adds_and_unregister_removes_its_handlers(addon):
     finally:
         preview.register()
     assert handler_count() == [1, 1]
+
+
+def test_choosing_another_library_in_the_panel_resizes_the_plane(addon, tmp_path):
+    scene = bpy.context.scene
+    libs = importlib.import_module(addon.__name__ + ".scene.libraries")
+    small = libs.add_library(scene, str(write_tiny_library(str(tmp_path / "small.sprites"), n=20)))
+    assert bpy.ops.video_sprites.add_actor(library=small.name) == {"FINISHED"}
+    obj = bpy.context.active_object
+    width = obj.dimensions.x
+    big_path = tmp_path / "big.sprites"
+    core_writer = importlib.import_module(addon.__name__ + ".core.library_writer")
+    raster = {"width": 16, "height": 16, "metres_per_pixel": 0.05, "ground_row": 15}
+    with core_writer.LibraryWriter(str(big_path), raster, 30.0, {"path": "big"}, {}) as w:
+        for t in range(4):
+            w.add(np.full((16, 16, 4), 200, np.uint8), np.zeros((16, 16), np.uint8), (0.0, 0.0), (0.5, 0.5), t)
+        w.finish()
+    big = libs.add_library(scene, str(big_path))
+    obj.video_sprites_actor.library = big.name  # what the panel's library field does
+    bpy.context.view_layer.update()
+    assert obj.dimensions.x == pytest.approx(16 * 0.05) != pytest.approx(width)

@@ -273,3 +273,16 @@ def test_live_updates_skip_actors_whose_track_did_not_change(addon, library):
     assert_follows(addon, a, track("A"), library, (1, 15, 30))
     # without the dict every track is keyed
     assert apply.apply_tracks(scene, [track("A"), moved]) == [a, b]
+
+
+def test_a_parented_actor_follows_its_track_in_the_world(addon, library):
+    apply = mod(addon, "scene.apply_solution")
+    a = make_actor(addon, "A", (0.5, 0.0, 0.0))
+    parent = bpy.data.objects.new("rig", None)
+    bpy.context.scene.collection.objects.link(parent)
+    parent.location, parent.rotation_euler = (3.0, 2.0, 0.0), (0.0, 0.0, 1.0)
+    a.parent = parent
+    bpy.context.view_layer.update()
+    tr = track("A", n=20)
+    apply.apply_tracks(bpy.context.scene, [tr])
+    assert_follows(addon, a, tr, library, (1, 10, 20))

@@ -31,7 +31,9 @@ def _leftovers():
                          (bpy.types.WindowManager, ("video_sprites_job", "video_sprites_transitions",
                                                     "video_sprites_browser"))):
         found += [f"{owner.__name__}.{a}" for a in attrs if hasattr(owner, a)]
-    found += [f"handler {h.__name__}" for hs in (bpy.app.handlers.frame_change_post, bpy.app.handlers.load_post)
+    found += [f"handler {h.__name__}" for hs in (bpy.app.handlers.frame_change_post, bpy.app.handlers.load_post,
+                                                   bpy.app.handlers.save_pre, bpy.app.handlers.undo_post,
+                                                   bpy.app.handlers.redo_post)
               for h in hs if h.__module__.startswith("bl_ext.user_default.video_sprites")]
     return found
 
@@ -203,7 +205,7 @@ def test_panel_draws_the_library_list_and_the_running_jobs_progress(addon):
         log = _draw_panel(context)
     finally:
         job.running, job.progress = False, 0.0
-    assert ("prop", (lib, "path"), {"text": ""}) in log
+    assert ("label", (), {"text": "/tmp/cat_library", "icon": "FILE_FOLDER"}) in log  # shown; Relink edits it
     bars = [c for c in log if c[0] == "progress" or (c[0] == "prop" and c[1][:2] == (job, "progress"))]
     assert len(bars) == 1
     method, args, kwargs = bars[0]

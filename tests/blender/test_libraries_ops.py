@@ -76,6 +76,8 @@ def test_paths_are_stored_relative_once_the_blend_is_saved(addon, two_libraries,
     assert bpy.ops.video_sprites.add_library(directory=cat) == {"FINISHED"}
     assert bpy.context.scene.video_sprites.libraries[0].path == cat  # unsaved file: absolute
     assert bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "project.blend")) == {"FINISHED"}
+    # the row added before the first save is made relative by the save itself
+    assert bpy.context.scene.video_sprites.libraries[0].path == "//cat.sprites"
     assert bpy.ops.video_sprites.add_library(directory=dog) == {"FINISHED"}
     item = bpy.context.scene.video_sprites.libraries[1]
     assert item.path == "//dog.sprites"

@@ -188,9 +188,13 @@ def test_fps_mismatch_names_actor_and_library(addon, scene, export, error_type):
     scene.render.fps, scene.render.fps_base = 25, 1.0
     with pytest.raises(error_type, match="runs at 25 fps"):
         export()
-    # within 0.1 %: NTSC's 29.97 plays 30 fps footage
+    # NTSC's 29.97 is not 30: a frame of drift every 1,000 frames
     scene.render.fps, scene.render.fps_base = 30, 1.001
-    assert export().data["fps"] == pytest.approx(30 / 1.001)
+    with pytest.raises(error_type, match="runs at 29.97 fps"):
+        export()
+    # the same rate written another way agrees
+    scene.render.fps, scene.render.fps_base = 60, 2.0
+    assert export().data["fps"] == pytest.approx(30.0)
 
 
 def test_actor_without_library_or_with_its_folder_deleted(addon, scene, export, error_type, walk_library, tmp_path):
@@ -223,7 +227,7 @@ def test_bezier_circle_path_is_sampled_in_world_space_and_closed(addon, scene, e
     bpy.ops.curve.primitive_bezier_circle_add(radius=2.0, location=(1.0, -1.0, 0.5))
     circle = bpy.context.active_object
     circle.scale = (1.5, 1.5, 1.5)
-    add(walker, "PATH", uid="p1", name="Round", curve=circle, window_mode="RANGE", frame_start=10, frame_end=40,
+    add(walker, "PATH", uid="p1", name="Round", curve=circle, window_mode="RANGE", frame_start=10, frame_end=39,
         angle_strength=2.0, distance_strength=500.0, remaining_strength=300.0, tolerance=0.2)
     scene.frame_set(3)
     made = export()
@@ -291,7 +295,7 @@ def test_animated_curve_is_read_at_the_window_start(addon, scene, export):
     key_linear(curve, {1: (0.0, 0.0, 0.0), 21: (0.0, 4.0, 0.0)})
     con = add(walker, "PATH", curve=curve)
     assert export().data["constraints"][0]["points"][0] == pytest.approx([0.0, 0.0])
-    con.window_mode, con.frame_start, con.frame_end = "RANGE", 11, 30
+    con.window_mode, con.frame_start, con.frame_end = "RANGE", 11, 29
     assert export().data["constraints"][0]["points"][0] == pytest.approx([0.0, 2.0], abs=1e-6)
 
 
@@ -353,7 +357,7 @@ def test_keyframed_empty_becomes_a_track_per_frame(addon, scene, export, walk_li
     scene.collection.objects.link(goal)
     goal.parent = base
     key_linear(goal, {1: (0.0, 0.0, 0.0), 11: (1.0, 2.0, 3.0)})
-    add(walker, "LOCATION", uid="loc", target=goal, window_mode="RANGE", frame_start=5, frame_end=15,
+    add(walker, "LOCATION", uid="loc", target=goal, window_mode="RANGE", frame_start=5, frame_end=14,
         strength=50.0, tolerance=0.05)
     made = export()
     (loc,) = made.data["constraints"]
@@ -366,7 +370,7 @@ def test_keyframed_empty_becomes_a_track_per_frame(addon, scene, export, walk_li
     parse_with_core(addon, made.data, walk_library)
     # over frames where it stands still, a fixed target
     walker.video_sprites_actor.constraints[0].frame_start = 20
-    walker.video_sprites_actor.constraints[0].frame_end = 30
+    walker.video_sprites_actor.constraints[0].frame_end = 29
     loc = export().data["constraints"][0]
     assert "track" not in loc and loc["target"] == pytest.approx([11.0, 2.0], abs=1e-6)
 
@@ -431,15 +435,15 @@ def test_marker_windows_follow_the_marker(addon, scene, export, error_type):
 def test_windows_outside_the_actor_or_empty_are_refused(addon, scene, export, error_type):
     walker = make_actor(scene, "walker", start=1, end=60)
     con = add(walker, "PATH", curve=nurbs_curve("L", [(0, 0, 0), (1, 0, 0), (2, 0, 0)]), window_mode="RANGE",
-              frame_start=50, frame_end=70)
-    with pytest.raises(error_type, match=r"its window \(frames 50 to 70\) reaches outside the actor's frames "
+              frame_start=50, frame_end=69)
+    with pytest.raises(error_type, match=r"its window \(frames 50 to 69\) reaches outside the actor's frames "
                                          "1 to 60"):
         export()
-    con.frame_end = 50
+    con.frame_end = 49
     with pytest.raises(error_type, match="is empty"):
         export()
     walker.video_sprites_actor.max_length = 80     # room to grow: the window fits
-    con.frame_end = 70
+    con.frame_end = 69                              # inclusive in the panel, half-open in the spec
     assert export().data["constraints"][0]["window"] == [50, 70]
 
 
@@ -478,7 +482,7 @@ def test_formation_with_heading_offset(addon, scene, export, walk_library):
     lead = make_actor(scene, "Lead", location=(0.0, 0.0, 0.0))
     wing = make_actor(scene, "Wing", location=(-0.5, 0.3, 0.0))
     add(wing, "FOLLOW", uid="f", name="Left wing", leader=lead, offset=(-0.5, 0.3), offset_frame="HEADING",
-        strength=2000.0, tolerance=0.15, window_mode="RANGE", frame_start=10, frame_end=60)
+        strength=2000.0, tolerance=0.15, window_mode="RANGE", frame_start=10, frame_end=59)
     add(wing, "AVOID", uid="keep", other=lead, d_min=0.3)      # 0.58 m offset: both can hold
     add(wing, "SPEED", uid="s", strength=0.5, enabled=False)
     made = export(objects=[wing])
@@ -526,7 +530,7 @@ def test_follow_errors(addon, scene, export, error_type):
 def test_pose_length_and_speed(addon, scene, export, error_type, walk_library):
     walker = make_actor(scene, "walker", start=1, end=90)
     pose = add(walker, "POSE", uid="p", tag="standing", strength=5.0, min_fraction=0.75, window_mode="RANGE",
-               frame_start=30, frame_end=60)
+               frame_start=30, frame_end=59)
     add(walker, "LENGTH", uid="l", min_length=80, strength=2.0)
     speed = add(walker, "SPEED", uid="s", strength=0.05)
     made = export()

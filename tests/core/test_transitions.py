@@ -164,10 +164,13 @@ def test_mirrored_natural_successors_come_from_the_library(tmp_path):
 
 @pytest.mark.footage
 def test_walk_cycle_default_classifier(walk):
-    """Strictness 1 keeps pairs about as different as one frame from the next.
+    """Strictness 1 keeps the walk steps and little else.
 
-    Every frame step of an 8-frame cycle is a large change, so that keeps many
-    transitions here; the walk steps must all be there and be the cheapest.
+    Every frame step of an 8-frame cycle is a large change. Before issue 13 the
+    threshold was 1.25 frame steps, which kept every walk step and many wrong
+    poses besides; the footage's own near-duplicate scale now keeps it near
+    the poses that match (252 of the 260 walk steps, every kept transition
+    showing the right poses).
     """
     dest, poses = walk
     lib = load_library(dest)
@@ -176,11 +179,14 @@ def test_walk_cycle_default_classifier(walk):
     i, j, c = non_natural(res.costs, lib.successor)
     found = dict(zip(zip(i.tolist(), j.tolist()), c.tolist()))
     assert len(ideal) > 100
-    # every cross-segment step walk_k -> walk_(k+1) is found
-    assert ideal <= set(found)
+    # nearly every cross-segment step walk_k -> walk_(k+1) is found
+    assert len(ideal & set(found)) >= 0.95 * len(ideal)
     same, twin = classify(i, j)
+    assert same.mean() >= 0.95
     # ... and costs less than any transition whose cut shows other poses
-    assert max(found[t] for t in ideal) < c[~same & ~twin].min()
+    wrong = c[~same & ~twin]
+    if wrong.size:
+        assert max(found[t] for t in ideal & set(found)) < wrong.min()
     # mirrored sprites walk the other way: no transition crosses over
     mir = np.asarray(lib.mirrored)
     assert not np.any(mir[i] != mir[j])
@@ -200,7 +206,11 @@ def test_walk_cycle_strictness_rejects_the_bad_ones(walk):
     assert same.mean() >= 0.95
     assert len(ideal & set(zip(i.tolist(), j.tolist()))) >= 0.9 * len(ideal)
     assert not np.any(np.asarray(lib.mirrored)[i] != np.asarray(lib.mirrored)[j])
-    assert strict.stats["transitions"] < loose.stats["transitions"]
+    # The default already keeps only matching poses here (issue 13), so strictness 3
+    # keeps as many; a lower strictness keeps more.
+    assert strict.stats["transitions"] <= loose.stats["transitions"]
+    looser = find_transitions(lib, strictness=0.05, write=False)
+    assert looser.stats["transitions"] > loose.stats["transitions"]
     assert strict.classifier.stage2.threshold == pytest.approx(loose.classifier.stage2.threshold / 3)
 
 
@@ -516,3 +526,42 @@ def test_synthetic_footage_precision_and_recall(tmp_path):
     # a lower strictness trades precision for recall
     assert (loose & perfect).sum() / perfect.sum() > recall + 0.1
     assert (loose & matching).sum() / loose.sum() < precision
+
+
+# -- the footage threshold and moving repeats (issue 13) ---------------------------
+
+def test_footage_threshold_is_the_geometric_mean_of_both_scales():
+    from core.classifier import footage_threshold
+    steps = np.array([1.0, 2.0, 3.0])            # median 2 -> frame-step scale 2.5
+    random = np.linspace(0.0, 100.0, 10001)      # 1% quantile 1.0
+    thr, info = footage_threshold(steps, random)
+    assert info["frame_step_scale"] == pytest.approx(2.5)
+    assert info["near_duplicate_scale"] == pytest.approx(1.0)
+    assert thr == pytest.approx(np.sqrt(2.5))
+    # scale-free: the same footage at 10x the differences, a 10x threshold
+    assert footage_threshold(10 * steps, 10 * random)[0] == pytest.approx(10 * thr)
+    assert footage_threshold(steps, random, strictness=2.0)[0] == pytest.approx(thr / 2)
+    with pytest.raises(VideoSpritesError):
+        footage_threshold(steps, random, strictness=0)
+    with pytest.raises(ValueError):
+        footage_threshold([], random)
+
+
+def test_repeats_are_kept_only_for_still_sprites():
+    from core.transitions import drop_moving_repeats
+    succ = np.array([1, 2, -1])
+    # D(0, 1) and D(1, 2) kept: the repeat 1 -> 1 exists, C = D(2, 1) + D(1, 0)
+    costs = transition_costs(succ, np.array([0, 1]), np.array([1, 2]), np.array([0.1, 0.1]))
+    assert costs[1, 1] == pytest.approx(0.2)
+    moving = np.array([[0.0, 0.0], [0.01, 0.0], [0.0, 0.0]])
+    out, dropped = drop_moving_repeats(costs, moving)
+    assert dropped == 1 and 1 not in out[1].indices
+    # nothing else changes, natural successors (explicit zeros) included
+    expect = costs.toarray()
+    expect[1, 1] = 0
+    assert_allclose(out.toarray(), expect)
+    assert out.nnz == costs.nnz - 1
+    still, dropped = drop_moving_repeats(costs, np.zeros((3, 2)))
+    assert dropped == 0 and still[1, 1] == pytest.approx(0.2)
+    with pytest.raises(ValueError):
+        drop_moving_repeats(costs, moving[:2])

@@ -1,0 +1,319 @@
+"""Render a baked scene: render settings, PNG frames, an MP4.
+
+Everything is checked before the first frame is rendered: the scene is baked
+and its images exist (:func:`.bake.bake_state`), it has a camera, some actor
+stands in that camera's view in some frame, and the output folder is
+writable. Frames are rendered into a hidden folder beside the output and moved
+into place only once all of them are done, so a failure or a cancel leaves
+the output folder as it was; the movie is written under a temporary name and
+renamed.
+
+Colour: the sprites are emission, and the view transform is *Standard* (not
+AgX or Filmic), so a sprite pixel renders at the colour the footage had.
+Cycles: CPU, no denoiser (it smears the sprites' edges), a fixed seed, so the
+same file renders the same pixels.
+"""
+
+import os
+import shutil
+
+import bpy
+
+from ..core.atomic import _make_temp
+from ..core.errors import VideoSpritesError
+from ..core.progress import check_cancel, report
+from . import actors, plate
+from .bake import bake_state
+
+__all__ = ["configure_render", "engine_id", "check_ready", "render_frames", "render_movie", "frame_name"]
+
+_IS_5 = bpy.app.version >= (5, 0, 0)
+
+
+def engine_id(engine):
+    """Blender's engine id for ``"CYCLES"`` or ``"EEVEE"`` (4.2 ``BLENDER_EEVEE_NEXT``, 5.0 ``BLENDER_EEVEE``)."""
+    engine = str(engine).upper()
+    if engine == "CYCLES":
+        return "CYCLES"
+    if engine != "EEVEE":
+        raise VideoSpritesError(f"unknown render engine {engine!r}; choose CYCLES or EEVEE")
+    items = [i.identifier for i in bpy.types.RenderSettings.bl_rna.properties["engine"].enum_items]
+    for ident in items:
+        if "EEVEE" in ident:
+            return ident
+    raise VideoSpritesError("this Blender has no EEVEE engine")  # pragma: no cover
+
+
+def frame_name(frame):
+    """File name of a rendered frame: ``0001.png`` for frame 1."""
+    return f"{int(frame):04d}.png"
+
+
+def configure_render(scene, engine="CYCLES", samples=16, percentage=100):
+    """Set the scene's render settings for sprites over a plate.
+
+    Parameters
+    ----------
+    scene : bpy.types.Scene
+    engine : {"CYCLES", "EEVEE"}
+    samples : int
+        Samples per pixel (Cycles) or anti-aliasing samples (EEVEE).
+    percentage : int
+        Resolution percentage (the resolution itself is the camera's image size).
+    """
+    if not 1 <= int(samples) <= 65536:
+        raise VideoSpritesError(f"samples must be at least 1 (got {samples})")
+    if not 1 <= int(percentage) <= 1000:
+        raise VideoSpritesError(f"the resolution percentage must be 1 to 1000 (got {percentage})")
+    r = scene.render
+    r.engine = engine_id(engine)
+    if r.engine == "CYCLES":
+        c = scene.cycles
+        c.device = "CPU"
+        c.samples = int(samples)
+        c.use_denoising = False
+        c.seed = 0
+        c.use_animated_seed = False
+        c.use_adaptive_sampling = False
+    else:
+        scene.eevee.taa_render_samples = int(samples)
+    ground = bpy.data.objects.get(plate.GROUND_OBJECT)
+    if ground is not None:
+        # EEVEE ignores is_shadow_catcher and would draw the ground opaque grey over the plate.
+        ground.hide_render = r.engine != "CYCLES"
+    r.resolution_percentage = int(percentage)
+    r.film_transparent = True
+    r.use_compositing = True
+    r.dither_intensity = 0.0
+    plate.rebuild(scene)
+    view = scene.view_settings
+    view.view_transform = "Standard"
+    view.look = "None"
+    view.exposure = 0.0
+    view.gamma = 1.0
+    scene.display_settings.display_device = "sRGB"
+
+
+def _frames(scene, frames):
+    if frames is None:
+        frames = range(scene.frame_start, scene.frame_end + 1)
+    frames = [int(f) for f in frames]
+    if not frames:
+        raise VideoSpritesError("no frames to render")
+    if len(set(frames)) != len(frames):
+        raise VideoSpritesError("a frame is asked for twice")
+    return frames
+
+
+def _in_view(scene, cam, obj):
+    """True when some corner of ``obj``'s plane lies inside the camera's frame, in front of it."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    mw = obj.matrix_world
+    for corner in obj.bound_box:
+        p = world_to_camera_view(scene, cam, mw @ Vector(corner))
+        if p.z > 0 and 0.0 <= p.x <= 1.0 and 0.0 <= p.y <= 1.0:
+            return True
+    return False
+
+
+def check_ready(scene, frames=None):
+    """Raise VideoSpritesError unless ``scene`` can be rendered at ``frames``; returns the frames.
+
+    Checks the bake, the camera, and that some actor is in the camera's view
+    at some of the frames (the scene's current frame is put back).
+    """
+    reason = bake_state(scene)
+    if reason is not None:
+        raise VideoSpritesError(f"cannot render: {reason}")
+    cam = scene.camera
+    if cam is None:
+        raise VideoSpritesError("cannot render: the scene has no camera; add one or use Camera from File")
+    frames = _frames(scene, frames)
+    objs = actors.actor_objects(scene)
+    keep = scene.frame_current
+    seen = False
+    try:
+        for f in frames:
+            scene.frame_set(f)
+            if any(not o.hide_render and _in_view(scene, cam, o) for o in objs):
+                seen = True
+                break
+    finally:
+        scene.frame_set(keep)
+    if not seen:
+        raise VideoSpritesError(f"cannot render: the camera {cam.name!r} looks away from every actor in frames "
+                                f"{frames[0]}-{frames[-1]}; aim it at them or use Camera from File")
+    return frames
+
+
+def _output_folder(out_dir):
+    out = os.path.normpath(os.path.abspath(bpy.path.abspath(os.fspath(out_dir))))
+    parent = os.path.dirname(out)
+    if not os.path.isdir(parent):
+        raise VideoSpritesError(f"cannot render into {out}: folder {parent} does not exist", path=out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise VideoSpritesError(f"cannot render into {out}: it is a file", path=out)
+    # A real probe: os.access says yes to root even in a read-only or immutable folder.
+    where = out if os.path.isdir(out) else parent
+    try:
+        os.rmdir(_make_temp(where, ".probe.", ".tmp", directory=True))
+    except OSError as err:
+        raise VideoSpritesError(f"cannot render into {out}: {where} is not writable ({err.strerror})",
+                                path=out) from None
+    return out
+
+
+class _Settings:
+    """Put back the render settings a render changes (output path, format, frame range)."""
+
+    _IMAGE = ("file_format", "color_mode", "color_depth", "compression")
+
+    def __init__(self, scene):
+        self.scene = scene
+
+    def __enter__(self):
+        r = self.scene.render
+        im = r.image_settings
+        self.saved = {"filepath": r.filepath, "use_file_extension": r.use_file_extension,
+                      "frame_start": self.scene.frame_start, "frame_end": self.scene.frame_end,
+                      "frame_current": self.scene.frame_current,
+                      "media_type": getattr(im, "media_type", None),
+                      "image": {k: getattr(im, k) for k in self._IMAGE}}
+        return self
+
+    def __exit__(self, *exc):
+        s, r = self.scene, self.scene.render
+        im = r.image_settings
+        if self.saved["media_type"] is not None:
+            im.media_type = self.saved["media_type"]
+        for k, v in self.saved["image"].items():
+            try:
+                setattr(im, k, v)
+            except (TypeError, ValueError):  # an enum of the other media type
+                pass
+        r.filepath, r.use_file_extension = self.saved["filepath"], self.saved["use_file_extension"]
+        s.frame_start, s.frame_end = self.saved["frame_start"], self.saved["frame_end"]
+        s.frame_set(self.saved["frame_current"])
+        return False
+
+
+def _png(scene):
+    im = scene.render.image_settings
+    if _IS_5:
+        im.media_type = "IMAGE"
+    im.file_format = "PNG"
+    im.color_mode = "RGBA"
+    im.color_depth = "8"
+    im.compression = 15
+
+
+def _render_still(scene, path):
+    scene.render.filepath = path
+    scene.render.use_file_extension = False
+    result = bpy.ops.render.render(write_still=True, scene=scene.name)
+    if "FINISHED" not in result or not os.path.isfile(path):
+        raise VideoSpritesError(f"rendering frame {scene.frame_current} failed (nothing was written)")
+
+
+def render_frames(scene, out_dir, frames=None, progress=None, cancel=None):
+    """Render ``frames`` (the scene's range by default) as ``out_dir/0001.png ...``.
+
+    Parameters
+    ----------
+    scene : bpy.types.Scene
+    out_dir : str
+        Folder (``//`` relative allowed), made when missing; its parent must exist.
+    frames : iterable of int, optional
+    progress, cancel : callable, optional
+        See :mod:`core.progress`; checked between frames.
+
+    Returns
+    -------
+    list of str
+        The PNG paths, in frame order.
+
+    Raises
+    ------
+    VideoSpritesError
+        See :func:`check_ready`, or an output folder that cannot be written.
+        Nothing in ``out_dir`` changes then, nor when cancelled.
+    """
+    frames = check_ready(scene, frames)
+    out = _output_folder(out_dir)
+    made = not os.path.isdir(out)
+    if made:
+        os.mkdir(out)
+    try:
+        tmp = _make_temp(out, ".frames.", ".partial", directory=True)
+    except OSError as err:
+        if made:
+            os.rmdir(out)
+        raise VideoSpritesError(f"cannot render into {out}: {err.strerror}", path=out) from None
+    paths = []
+    try:
+        with _Settings(scene):
+            _png(scene)
+            for k, f in enumerate(frames):
+                check_cancel(cancel)
+                report(progress, k / len(frames), f"frame {f}")
+                scene.frame_set(f)
+                _render_still(scene, os.path.join(tmp, frame_name(f)))
+        check_cancel(cancel)
+        for f in frames:
+            final = os.path.join(out, frame_name(f))
+            os.replace(os.path.join(tmp, frame_name(f)), final)
+            paths.append(final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if made and not os.listdir(out):
+            os.rmdir(out)
+        raise
+    shutil.rmtree(tmp, ignore_errors=True)
+    report(progress, 1.0, f"rendered {len(paths)} frames")
+    return paths
+
+
+def render_movie(scene, path, frames=None):
+    """Render ``frames`` (a consecutive range; the scene's by default) as an MP4 (H.264) at ``path``.
+
+    Returns
+    -------
+    str
+        The movie's absolute path. An existing file there is replaced only once
+        the new one is complete.
+    """
+    frames = check_ready(scene, frames)
+    if frames != list(range(frames[0], frames[0] + len(frames))):
+        raise VideoSpritesError("a movie needs consecutive frames")
+    final = os.path.normpath(os.path.abspath(bpy.path.abspath(os.fspath(path))))
+    folder = _output_folder(os.path.dirname(final))
+    if not os.path.isdir(folder):
+        os.mkdir(folder)
+    if not bpy.app.ffmpeg.supported:  # pragma: no cover - the bpy wheels ship ffmpeg
+        raise VideoSpritesError("this Blender was built without FFmpeg: render frames instead")
+    tmp = _make_temp(folder, ".movie.", ".partial", directory=True)
+    try:
+        with _Settings(scene):
+            r = scene.render
+            im = r.image_settings
+            if _IS_5:
+                im.media_type = "VIDEO"  # file_format 'FFMPEG' is not an IMAGE format on 5.0
+            im.file_format = "FFMPEG"
+            im.color_mode = "RGB"
+            r.ffmpeg.format = "MPEG4"
+            r.ffmpeg.codec = "H264"
+            r.ffmpeg.constant_rate_factor = "HIGH"
+            r.ffmpeg.ffmpeg_preset = "REALTIME"
+            r.filepath = os.path.join(tmp, "movie_")
+            r.use_file_extension = True
+            scene.frame_start, scene.frame_end = frames[0], frames[-1]
+            result = bpy.ops.render.render(animation=True, scene=scene.name)
+        made = [n for n in os.listdir(tmp) if n.lower().endswith(".mp4")]
+        if "FINISHED" not in result or len(made) != 1:
+            raise VideoSpritesError(f"rendering the movie {final} failed (nothing was written)", path=final)
+        os.replace(os.path.join(tmp, made[0]), final)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return final

@@ -1,0 +1,491 @@
+"""Bake and render: a small solved scene rendered with Cycles over a plate, checked pixel by pixel.
+
+Two libraries of visible sprites (a red and a blue walker: an opaque body, a
+white stripe on the side it walks towards, a contact-shadow band around and
+below its feet) walk along world x; a camera made from a core Camera looks
+down at the ground at an angle. After solve, bake, plate and camera, the
+rendered frames must show each sprite with its feet where its solved ground
+position projects, its shadow darkening the plate under it, and the nearer
+actor hiding the farther one; the saved .blend must render the same in a
+process without the add-on.
+"""
+
+import contextlib
+import importlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import bpy
+
+pytestmark = pytest.mark.slow
+
+FPS = 30
+SPEED = 1.2  # m/s along the run: 0.04 m per frame
+RASTER = {"width": 24, "height": 32, "metres_per_pixel": 0.02, "ground_row": 26}
+PLATE_RGB = (128, 128, 128)
+SIZE, PERCENT = (640, 360), 25  # renders 160 x 90
+SAMPLES = 8
+FRAMES = (1, 16)
+COLOURS = {"red": (220, 40, 40), "blue": (40, 70, 230)}
+
+
+def _mod(addon, name):
+    return importlib.import_module(f"{addon.__name__}.{name}")
+
+
+def VideoSpritesError(addon):  # noqa: N802 - reads as the exception it returns
+    return _mod(addon, "core.errors").VideoSpritesError
+
+
+def _write_library(core, dest, colour, n=60):
+    """One run walking +x at SPEED with a 10-frame gait, mirrored; loops back a gait period.
+
+    It records the footage camera and a flat grey background, as extraction would.
+    """
+    LibraryWriter = core("library_writer").LibraryWriter
+    h, w = RASTER["height"], RASTER["width"]
+    with LibraryWriter(dest, RASTER, FPS, {"path": "test"}, {"test": "bake_render"},
+                       camera=_core_camera(core).to_json()) as wr:
+        for i in range(n):
+            rgba = np.zeros((h, w, 4), np.uint8)
+            bob = i % 2
+            rgba[4 + bob:26, 6:18, :3] = colour
+            rgba[4 + bob:26, 6:18, 3] = 255
+            rgba[8:20, 15:17, :3] = 255  # a white stripe on its front (+x, image right)
+            shadow = np.zeros((h, w), np.uint8)
+            shadow[22:31, 2:22] = 170
+            wr.add(rgba, shadow, (SPEED / FPS * i, 0.0), (0.24, 0.44), i)
+        wr.finish(mirror=True, camera_right=(1.0, 0.0),
+                  background=np.full((SIZE[1], SIZE[0], 3), PLATE_RGB[::-1], np.uint8))
+    lib = core("library").load_library(dest)
+    m = len(lib)
+    succ = lib.successor.astype(np.int64)
+    rows, cols, vals = [], [], []
+    for i in range(m):
+        if succ[i] >= 0:
+            rows.append(i), cols.append(int(succ[i])), vals.append(0.0)
+        base = i % n
+        if base >= 9:  # back one gait period, same phase: walk on for ever
+            rows.append(i), cols.append(i - 9), vals.append(0.05)
+    costs = sp.csr_matrix((np.array(vals, np.float32), (rows, cols)), shape=(m, m))
+    core("transition_store").save_transitions(dest, costs, {"generator": "tests/blender/test_bake_render.py"})
+    return lib
+
+
+def _core_camera(core):
+    camera = core("camera")
+    R, t = camera.look_at((0.0, -4.0, 2.4), (0.0, 0.5, 0.2))
+    K = [[700.0, 0, 319.5], [0, 700.0, 179.5], [0, 0, 1]]
+    return camera.Camera(SIZE, K=K, R=R, t=t)
+
+
+@pytest.fixture(scope="module")
+def project(tmp_path_factory):
+    return tmp_path_factory.mktemp("bake_render")
+
+
+def _build_scene(addon, root):
+    """Libraries, two actors crossing, a plate, the footage camera; solved and baked; saved."""
+    core = lambda name: _mod(addon, "core." + name)  # noqa: E731
+    libs = {c: os.path.join(root, f"{c}.sprites") for c in COLOURS}
+    for c, path in libs.items():
+        if not os.path.isdir(path):
+            _write_library(core, path, COLOURS[c])
+    plate_png = os.path.join(root, "plate.png")
+    cv2.imwrite(plate_png, np.full((SIZE[1], SIZE[0], 3), PLATE_RGB[::-1], np.uint8))
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    scene.frame_start, scene.frame_end = FRAMES
+    scene.video_sprites.patience = 60
+    scene.video_sprites.seed = 2
+    libraries = _mod(addon, "scene.libraries")
+    rows = {c: libraries.add_library(scene, p) for c, p in libs.items()}
+    _mod(addon, "scene.camera").camera_from_file(scene, _core_camera(core))
+    constraint_rows = _mod(addon, "scene.constraint_rows")
+    made = {}
+    # red walks right in front, blue walks left behind it: they cross in the middle
+    for name, colour, start, goal in (("near", "red", (-0.35, 0.0), (0.25, 0.0)),
+                                      ("far", "blue", (0.35, 0.6), (-0.25, 0.6))):
+        scene.video_sprites.active_library = list(rows).index(colour)
+        scene.cursor.location = (*start, 0.0)
+        assert bpy.ops.video_sprites.add_actor() == {"FINISHED"}
+        obj = bpy.context.active_object
+        obj.name = name
+        obj.video_sprites_actor.library = rows[colour].name
+        obj.video_sprites_actor.frame_start, obj.video_sprites_actor.frame_end = FRAMES
+        row = constraint_rows.add_constraint(obj, "LOCATION")
+        row.target_mode, row.point, row.at_frame, row.strength, row.tolerance = "POINT", goal, FRAMES[1], \
+            20.0, 0.05
+        made[name] = obj
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    blend = os.path.join(root, "scene.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    return scene, blend, plate_png
+
+
+def _pixels(path):
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    assert img is not None, path
+    return cv2.cvtColor(img, cv2.COLOR_BGRA2RGBA if img.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+
+
+def _small_uv(cam, xy):
+    """Where ground point ``xy`` lands in the PERCENT render (OpenCV pixel coordinates)."""
+    uv = cam.project(np.array([[xy[0], xy[1], 0.0]]))[0]
+    return (uv + 0.5) * PERCENT / 100.0 - 0.5
+
+
+def _mask(img, colour, tol=60):
+    return np.all(np.abs(img[..., :3].astype(int) - colour) < tol, axis=2)
+
+
+@pytest.fixture
+def baked(addon, project):
+    """The solved scene, baked and with its plate, rendering settings set: (scene, blend, solution)."""
+    scene, blend, plate_png = _build_scene(addon, str(project))
+    records = _mod(addon, "scene.bake").bake_scene(scene)
+    assert len(records) == 2
+    warnings = _mod(addon, "scene.plate").set_plate(scene, plate_png)
+    assert warnings == []
+    _mod(addon, "scene.render").configure_render(scene, "CYCLES", samples=SAMPLES, percentage=PERCENT)
+    bpy.ops.wm.save_as_mainfile(filepath=blend, relative_remap=True)
+    sol = _mod(addon, "scene.apply_solution").stored_solution(scene)
+    return scene, blend, sol
+
+
+def test_baked_frames_show_each_sprite_on_its_ground_point_with_its_shadow(addon, baked, project):
+    scene, blend, sol = baked
+    render = _mod(addon, "scene.render")
+    cam = _core_camera(lambda n: _mod(addon, "core." + n))
+    near, far = sol.actor("near"), sol.actor("far")
+    # the frame where they overlap most on screen, and the first frame
+    gap = [abs(_small_uv(cam, near.positions[k])[0] - _small_uv(cam, far.positions[k])[0])
+           for k in range(near.length)]
+    cross = int(near.frames[int(np.argmin(gap))])
+    frames = sorted({FRAMES[0], cross})
+    t0 = time.perf_counter()
+    paths = render.render_frames(scene, str(project / "render"), frames=frames)
+    per_frame = (time.perf_counter() - t0) / len(frames)
+    print(f"\nCycles {SIZE[0] * PERCENT // 100}x{SIZE[1] * PERCENT // 100}, {SAMPLES} samples: "
+          f"{per_frame:.2f} s per frame")
+    assert [os.path.basename(p) for p in paths] == [f"{f:04d}.png" for f in frames]
+    assert sorted(os.listdir(project / "render")) == [os.path.basename(p) for p in paths]
+    for path, frame in zip(paths, frames):
+        img = _pixels(path)
+        assert img.shape[:2] == (SIZE[1] * PERCENT // 100, SIZE[0] * PERCENT // 100)
+        # where no sprite is, the plate
+        assert np.all(np.abs(img[2, 2, :3].astype(int) - PLATE_RGB) <= 2), img[2, 2]
+        for track, colour in ((near, COLOURS["red"]), (far, COLOURS["blue"])):
+            k = frame - track.first_frame
+            u, v = _small_uv(cam, track.positions[k])
+            body = _mask(img, colour)
+            cols = np.arange(max(int(u) - 2, 0), min(int(u) + 3, img.shape[1]))
+            ys = np.nonzero(body[:, cols].any(axis=1))[0]
+            if track is far and frame == cross:
+                continue  # its feet may be behind the near one: checked below
+            assert ys.size, f"{track.name} not found in frame {frame}"
+            # the feet: the lowest opaque row, on the ground point (its bottom edge at v + 0.5)
+            assert abs(ys.max() + 0.5 - (v + 0.5)) <= 3, (track.name, frame, ys.max(), v)
+            xs = np.nonzero(body[ys.max() - 2])[0]
+            assert abs(xs.mean() - u) <= 3, (track.name, frame, xs.mean(), u)
+            # the contact shadow darkens the plate just below the feet, beside the body too
+            below = img[int(round(v)) + 2, int(round(u)), :3].astype(int)
+            assert np.all(below < np.array(PLATE_RGB) - 25), (track.name, frame, below)
+            beside = img[int(round(v)) - 1, int(round(u)) + 6, :3].astype(int)
+            assert np.all(beside < np.array(PLATE_RGB) - 25), (track.name, frame, beside)
+    # the near actor hides the far one where they overlap
+    img = _pixels(paths[frames.index(cross)])
+    red, blue = _mask(img, COLOURS["red"]), _mask(img, COLOURS["blue"])
+    k = cross - near.first_frame
+    u_n, v_n = _small_uv(cam, near.positions[k])
+    u_f, v_f = _small_uv(cam, far.positions[k])
+    assert v_f < v_n - 3  # the far one stands higher in the picture
+    # a pixel inside both bodies (its body spans rows [v - 21 s, v] and half-width 6 s, s = px per raster px)
+    s_n = 700 * PERCENT / 100 * RASTER["metres_per_pixel"] / cam.depth(np.r_[near.positions[k], 0.0])
+    y = int(round(v_f - 3))
+    x = int(round(u_n))
+    assert y > v_n - 21 * s_n, "the test scene should make the bodies overlap"
+    assert red[y, x] and not blue[y, x]
+    assert blue.any()  # the far one still shows above the near one
+
+
+def test_a_larger_frame_for_a_person_to_look_at(addon, baked, project):
+    """Renders one frame at half size and copies it to /tmp/vs_bake_render_look.png."""
+    scene, blend, sol = baked
+    scene.render.resolution_percentage = 50
+    out = _mod(addon, "scene.render").render_frames(scene, str(project / "look"), frames=[9])
+    assert os.path.isfile(out[0])
+    shutil.copy(out[0], "/tmp/vs_bake_render_look.png")
+
+
+REOPEN = r"""
+import os, sys
+import bpy
+bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
+import addon_utils
+assert not any(m.__name__.endswith("video_sprites") for m in addon_utils.modules() if addon_utils.check(m.__name__)[1])
+scene = bpy.context.scene
+assert not hasattr(scene, "video_sprites"), "the add-on is enabled"
+scene.frame_set(int(sys.argv[3]))
+scene.render.filepath = sys.argv[2]
+scene.render.use_file_extension = False
+bpy.ops.render.render(write_still=True)
+print("rendered", sys.argv[2])
+"""
+
+
+def test_the_saved_blend_renders_the_same_without_the_addon(addon, baked, project, tmp_path):
+    scene, blend, sol = baked
+    frame = 9
+    here = _mod(addon, "scene.render").render_frames(scene, str(tmp_path / "here"), frames=[frame])[0]
+    # the project moves: the .blend and its images go together, the libraries stay behind
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    shutil.copy(blend, moved / "scene.blend")
+    shutil.copytree(project / "sprites", moved / "sprites")
+    shutil.copy(project / "plate.png", moved / "plate.png")
+    script = tmp_path / "reopen.py"
+    script.write_text(REOPEN)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "no_addons"))
+    out = tmp_path / "there.png"
+    res = subprocess.run([sys.executable, str(script), str(moved / "scene.blend"), str(out), str(frame)],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    a, b = _pixels(here).astype(int), _pixels(out).astype(int)
+    assert a.shape == b.shape
+    assert np.abs(a - b).max() <= 2, np.abs(a - b).max()
+    assert (np.abs(a[..., :3] - PLATE_RGB).max(axis=2) > 40).sum() > 50  # sprites are in it, not just plate
+
+
+@contextlib.contextmanager
+def read_only(folder):
+    folder.chmod(0o555)
+    immutable = False
+    try:
+        probe = folder / ".probe"
+        try:
+            probe.write_text("")
+        except OSError:
+            pass
+        else:
+            probe.unlink()
+            if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(folder)]).returncode:
+                pytest.skip("cannot make a folder unwritable here")
+            immutable = True
+        yield folder
+    finally:
+        if immutable:
+            subprocess.run(["chattr", "-i", str(folder)])
+        folder.chmod(0o755)
+
+
+def test_render_refuses_bad_input_and_writes_nothing(addon, project, tmp_path):
+    render = _mod(addon, "scene.render")
+    bake = _mod(addon, "scene.bake")
+    plate = _mod(addon, "scene.plate")
+    scene, blend, plate_png = _build_scene(addon, str(project))
+    out = tmp_path / "out"
+    with pytest.raises(VideoSpritesError(addon), match="not baked: bake first"):
+        render.render_frames(scene, str(out), frames=[1])
+    assert not out.exists()
+
+    bake.bake_scene(scene, folder=str(tmp_path / "sprites"))
+    assert bake.bake_state(scene) is None
+    # baked images moved away
+    os.rename(tmp_path / "sprites", tmp_path / "elsewhere")
+    with pytest.raises(VideoSpritesError(addon), match="missing or moved"):
+        render.render_frames(scene, str(out), frames=[1])
+    os.rename(tmp_path / "elsewhere", tmp_path / "sprites")
+    assert bake.bake_state(scene) is None
+
+    # an unwritable output folder
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    with read_only(ro):
+        with pytest.raises(VideoSpritesError(addon), match="not writable"):
+            render.render_frames(scene, str(ro / "frames"), frames=[1])
+    assert os.listdir(ro) == []
+
+    # a camera looking away from the actors
+    cam = scene.camera
+    keep = cam.matrix_world.copy()
+    cam.rotation_euler = (0.0, 0.0, 0.0)  # straight down from above the camera's place: no actor there
+    cam.location = (30.0, -30.0, 3.0)
+    with pytest.raises(VideoSpritesError(addon), match="looks away from every actor"):
+        render.render_frames(scene, str(out), frames=[1, 8])
+    cam.matrix_world = keep
+
+    # no camera
+    scene.camera = None
+    with pytest.raises(VideoSpritesError(addon), match="no camera"):
+        render.render_frames(scene, str(out), frames=[1])
+    assert not out.exists()
+    scene.camera = cam
+
+    # a plate of another size is fitted, with a warning; a missing plate changes nothing
+    big = tmp_path / "big.png"
+    cv2.imwrite(str(big), np.full((300, 300, 3), 90, np.uint8))
+    warnings = plate.set_plate(scene, str(big))
+    assert len(warnings) == 1 and "300x300" in warnings[0] and "640x360" in warnings[0] and "cropped" in warnings[0]
+    with pytest.raises(VideoSpritesError(addon), match="no such file"):
+        plate.set_plate(scene, str(tmp_path / "none.png"))
+    assert os.path.basename(plate.plate_image(scene).filepath) == "big.png"
+    render.configure_render(scene, "CYCLES", samples=4, percentage=10)
+    (path,) = render.render_frames(scene, str(out), frames=[1])
+    img = _pixels(path)
+    assert img.shape[:2] == (36, 64)
+    assert np.all(np.abs(img[1, 1, :3].astype(int) - 90) <= 2)  # the plate fills the frame to its corners
+    assert np.all(np.abs(img[-2, -2, :3].astype(int) - 90) <= 2)
+
+
+def test_bake_refuses_without_a_solution_and_rebake_keeps_strangers(addon, project, tmp_path):
+    bake = _mod(addon, "scene.bake")
+    scene = bpy.context.scene
+    with pytest.raises(VideoSpritesError(addon), match="solve first"):
+        bake.bake_scene(scene, folder=str(tmp_path / "s"))
+    assert "solve" in bake.bake_state(scene)
+    scene, blend, _ = _build_scene(addon, str(project))
+    folder = tmp_path / "s"
+    bake.bake_scene(scene, folder=str(folder))
+    near = scene.objects["near"]
+    (folder / "near" / "grade.txt").write_text("artist")
+    rec = json.loads((folder / "near" / "bake.json").read_text())
+    assert rec["count"] == FRAMES[1] - FRAMES[0] + 1 and rec["first_frame"] == FRAMES[0]
+    # hidden outside its frames; the material shows the sequence from its first frame
+    scene.frame_set(FRAMES[0] - 1)
+    assert near.hide_render
+    scene.frame_set(FRAMES[0])
+    assert not near.hide_render
+    node = _mod(addon, "scene.materials").sequence_node(near.material_slots[0].material)
+    assert node.image.source == "SEQUENCE" and node.image_user.frame_start == FRAMES[0]
+    assert node.image_user.frame_duration == rec["count"]
+    assert near.video_sprites_actor.baked
+    # a failing re-bake (a library gone) changes nothing, on disk or in the scene
+    before = sorted(os.listdir(folder / "near"))
+    lib_row = scene.video_sprites.libraries[1]
+    keep_path = lib_row.path
+    lib_row.path = str(tmp_path / "gone")
+    with pytest.raises(VideoSpritesError(addon), match="far"):
+        bake.bake_scene(scene, folder=str(folder))
+    lib_row.path = keep_path
+    assert sorted(os.listdir(folder / "near")) == before
+    assert sorted(os.listdir(folder)) == ["far", "near"]
+    # a cancelled re-bake leaves the old sequences too
+    with pytest.raises(_mod(addon, "core.errors").Cancelled):
+        bake.bake_scene(scene, folder=str(folder), cancel=lambda: True)
+    assert sorted(os.listdir(folder)) == ["far", "near"]
+    bake.bake_scene(scene, folder=str(folder))
+    assert (folder / "near" / "grade.txt").read_text() == "artist"
+    # solving again for other frames makes the bake out of date
+    near.video_sprites_actor.frame_end = FRAMES[1] - 2
+    near.video_sprites_actor.constraints[0].at_frame = FRAMES[1] - 2
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    assert "'near' was solved again" in bake.bake_state(scene)
+    with pytest.raises(VideoSpritesError(addon), match="solved again"):
+        _mod(addon, "scene.render").render_frames(scene, str(tmp_path / "r"), frames=[1])
+    assert not (tmp_path / "r").exists()
+
+
+def test_camera_from_file_projects_like_the_calibration(addon, tmp_path):
+    from bpy_extras.object_utils import world_to_camera_view
+
+    core_cam = _core_camera(lambda n: _mod(addon, "core." + n))
+    # an off-centre principal point, from a JSON file
+    core_cam.K[0, 2], core_cam.K[1, 2] = 300.0, 200.0
+    path = tmp_path / "CAMERA.json"
+    core_cam.save(str(path))
+    scene = bpy.context.scene
+    cam = _mod(addon, "scene.camera").camera_from_file(scene, str(path))
+    assert scene.camera == cam and (scene.render.resolution_x, scene.render.resolution_y) == SIZE
+    pts = np.array([[0, 0, 0], [1.0, 2.0, 0], [-1.5, 0.5, 0.7], [0.3, 3.0, 1.5]], float)
+    want = core_cam.project(pts)
+    from mathutils import Vector
+    for p, (u, v) in zip(pts, want):
+        q = world_to_camera_view(scene, cam, Vector(p))
+        # Blender: x right from the left edge, y up from the bottom, in [0, 1]; pixel centres at half-integers
+        got_u, got_v = q.x * SIZE[0] - 0.5, (1.0 - q.y) * SIZE[1] - 0.5
+        assert abs(got_u - u) < 0.05 and abs(got_v - v) < 0.05, (p, (got_u, got_v), (u, v))
+    topdown = _mod(addon, "core.camera").Camera(SIZE, metres_per_pixel=0.01)
+    with pytest.raises(VideoSpritesError(addon), match="top-down"):
+        _mod(addon, "scene.camera").camera_from_file(scene, topdown, name="Other")
+    assert "Other" not in bpy.data.objects
+
+
+def test_shadow_catcher_darkens_the_plate_under_a_3d_object(addon, tmp_path):
+    scene = bpy.context.scene
+    _mod(addon, "scene.camera").camera_from_file(scene, _core_camera(lambda n: _mod(addon, "core." + n)))
+    plate_png = tmp_path / "plate.png"
+    cv2.imwrite(str(plate_png), np.full((SIZE[1], SIZE[0], 3), PLATE_RGB[::-1], np.uint8))
+    plate = _mod(addon, "scene.plate")
+    plate.set_plate(scene, str(plate_png))
+    ground = plate.set_shadow_catcher(scene, True)
+    assert ground.is_shadow_catcher and plate.shadow_catcher(scene)
+    bpy.ops.mesh.primitive_cube_add(size=0.4, location=(0.0, 0.5, 0.2))
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy = 3.0
+    sun.rotation_euler = (0.0, 0.8, 0.0)  # light towards -x: the shadow falls left of the cube
+    scene.collection.objects.link(sun)
+    render = _mod(addon, "scene.render")
+    render.configure_render(scene, "CYCLES", samples=16, percentage=PERCENT)
+    scene.render.filepath = str(tmp_path / "c.png")
+    scene.render.use_file_extension = False
+    bpy.ops.render.render(write_still=True)
+    img = _pixels(tmp_path / "c.png").astype(int)
+    cam = _core_camera(lambda n: _mod(addon, "core." + n))
+
+    def at(x, y):
+        u, v = _small_uv(cam, (x, y))
+        return img[int(round(v)), int(round(u)), :3]
+
+    assert np.all(at(-0.4, 0.5) < np.array(PLATE_RGB) * 0.8), at(-0.4, 0.5)  # in the shadow
+    # lit ground beside the cube: the plate, a little brighter (the pass goes above 1 where the cube
+    # bounces light onto the ground; BLENDER-API.md section 4)
+    assert np.all(np.abs(at(0.6, 0.5) - PLATE_RGB) <= 16), at(0.6, 0.5)
+    assert np.all(np.abs(at(0.3, 1.8) - PLATE_RGB) <= 8)
+    assert img[..., 3].min() == 255  # the ground itself is not drawn: the plate shows everywhere
+    # EEVEE has no shadow catcher: the ground is hidden from it, the compositor drops the pass
+    render.configure_render(scene, "EEVEE", samples=1, percentage=PERCENT)
+    assert ground.hide_render
+    render.configure_render(scene, "CYCLES", samples=1, percentage=PERCENT)
+    assert not ground.hide_render
+    plate.set_shadow_catcher(scene, False)
+    assert plate.GROUND_OBJECT not in bpy.data.objects
+
+
+def test_the_operators_bake_set_the_footage_plate_and_camera_and_render(addon, project, tmp_path):
+    scene, blend, _ = _build_scene(addon, str(project))
+    bake = _mod(addon, "scene.bake")
+    scene.camera = None
+    bpy.data.objects.remove(bpy.data.objects["Footage Camera"])
+    assert bpy.ops.video_sprites.camera_from_file(from_library=True) == {"FINISHED"}
+    assert scene.camera.name == "Footage Camera"
+    assert all(o.constraints["VS Face Camera"].target == scene.camera
+               for o in _mod(addon, "scene.actors").actor_objects(scene))
+    assert bpy.ops.video_sprites.set_plate(from_library=True) == {"FINISHED"}
+    assert os.path.basename(_mod(addon, "scene.plate").plate_image(scene).filepath) == "background.png"
+    with pytest.raises(RuntimeError, match="not baked"):
+        bpy.ops.video_sprites.render_animation()
+    scene.video_sprites.bake_folder = "//baked"
+    assert bpy.ops.video_sprites.bake() == {"FINISHED"}
+    assert bake.bake_state(scene) is None
+    assert sorted(os.listdir(project / "baked")) == ["far", "near"]
+    settings = scene.video_sprites
+    settings.render_samples, settings.render_output = 4, str(tmp_path / "frames")
+    scene.render.resolution_percentage = 10
+    scene.frame_start, scene.frame_end = 1, 3
+    assert bpy.ops.video_sprites.render_animation(movie=True) == {"FINISHED"}
+    assert sorted(os.listdir(tmp_path / "frames")) == ["0001.png", "0002.png", "0003.png", "animation.mp4",
+                                                      "contact_sheet.png"]
+    clip = bpy.data.movieclips.load(str(tmp_path / "frames" / "animation.mp4"))
+    assert clip.frame_duration == 3
+    sheet = _pixels(tmp_path / "frames" / "contact_sheet.png")
+    assert sheet.shape[1] == 960 // 3 * 3
