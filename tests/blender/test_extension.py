@@ -216,4 +216,4 @@ def test_panel_draws_the_library_list_and_the_running_jobs_progress(addon):
     bpy.types.VSPRITES_UL_libraries.draw_item(None, context, _Recorder(row_log), settings, lib, 0,
                                               settings, "active_library", 0)
     assert ("label", (), {"text": "7"}) in row_log
-    assert any(m == "prop" and a == (lib, "name") for m, a, _ in row_log)
+    assert ("label", (), {"text": "cat", "icon": "RENDERLAYERS"}) in row_log  # not editable: actors use the name
