@@ -13,7 +13,7 @@ import bpy
 from ..core.errors import VideoSpritesError
 from ..core.resolve import resolve_spec
 from ..core.solution import Solution, solve_animation
-from ..scene import actors, apply_solution, libraries, spec_from_scene
+from ..scene import actors, apply_solution, bake, libraries, spec_from_scene
 from ..scene.constraint_rows import find_constraint
 from ._job import BackgroundJob, job_idle
 
@@ -84,6 +84,11 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
 
     def improved(self, context, value):
         tracks, total = value
+        if not self._live:
+            # A baked actor shows its image sequence; the live solve shows the preview instead
+            # (the baked files stay; Bake again to render the new solution).
+            scene = context.scene
+            bake.unbake(scene, [scene.objects[n] for n in self._made.objects if n in scene.objects])
         apply_solution.apply_tracks(context.scene, tracks, previous=self._applied)
         self._live = True
         context.window_manager.video_sprites_job.message = f"cost {total:.6g}"
@@ -105,6 +110,7 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
 
     def finish(self, context, solution):
         scene = context.scene
+        bake.unbake(scene, [scene.objects[n] for n in self._made.objects if n in scene.objects])
         apply_solution.apply_tracks(scene, solution.actors)
         apply_solution.store_solution(scene, solution, self._made.sources)
         stopped = solution.stats.get("stopped")

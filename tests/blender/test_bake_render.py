@@ -385,12 +385,13 @@ def test_bake_refuses_without_a_solution_and_rebake_keeps_strangers(addon, proje
     assert sorted(os.listdir(folder)) == ["far", "near"]
     bake.bake_scene(scene, folder=str(folder))
     assert (folder / "near" / "grade.txt").read_text() == "artist"
-    # solving again for other frames makes the bake out of date
+    # solving again shows the live preview instead of the old bake, which must be baked anew
     near.video_sprites_actor.frame_end = FRAMES[1] - 2
     near.video_sprites_actor.constraints[0].at_frame = FRAMES[1] - 2
     assert bpy.ops.video_sprites.solve() == {"FINISHED"}
-    assert "'near' was solved again" in bake.bake_state(scene)
-    with pytest.raises(VideoSpritesError(addon), match="solved again"):
+    assert not near.video_sprites_actor.baked and near.material_slots[0].link == "DATA"
+    assert "is not baked" in bake.bake_state(scene)  # both were solved again
+    with pytest.raises(VideoSpritesError(addon), match="not baked"):
         _mod(addon, "scene.render").render_frames(scene, str(tmp_path / "r"), frames=[1])
     assert not (tmp_path / "r").exists()
 
