@@ -17,6 +17,17 @@ def _library_names(self, context, edit_text):
     return [item.name for item in context.scene.video_sprites.libraries if edit_text.lower() in item.name.lower()]
 
 
+def _show_materials(context):
+    """Switch a 3D view in Solid shading to Material Preview, where the sprites show.
+
+    Solid shading draws the plane in its material's flat colour: a newcomer
+    would see grey cards and think the sprites were missing.
+    """
+    space = getattr(context, "space_data", None)
+    if space is not None and space.type == "VIEW_3D" and space.shading.type == "SOLID":
+        space.shading.type = "MATERIAL"
+
+
 class VIDEO_SPRITES_OT_add_actor(bpy.types.Operator):
     """Add a sprite actor of a listed library at the 3D cursor, on the ground, facing the camera"""
 
@@ -59,6 +70,7 @@ class VIDEO_SPRITES_OT_add_actor(bpy.types.Operator):
                 other.select_set(False)
         obj.select_set(True)
         context.view_layer.objects.active = obj
+        _show_materials(context)
         if context.scene.camera is None:
             self.report({"WARNING"}, f"Added {obj.name!r}; the scene has no camera to face "
                                      "(add one, then use Face Camera)")
