@@ -480,7 +480,7 @@ def run(args):
                              quiet=args.quiet)
     except (KeyboardInterrupt, Cancelled) as err:
         stage = getattr(err, "stage", None)
-        where = f" while {stage}" if stage else ""
+        where = f" in the {stage} stage" if stage else ""
         if getattr(err, "saved", False):
             sys.stderr.write(f"video_sprites animate: interrupted{where}; the .blend was saved solved and baked "
                              "before rendering; the render folder is as it was\n")

@@ -21,8 +21,8 @@ from .scene import preview
 
 #: every module that contributes classes, in registration order
 MODULES = (import_footage, libraries, find_transitions, label_transitions, tag_sprites, add_actor, constraints,
-           solve, export_spec, load_solution, main_panel, transitions_panel, actor_panel, solve_panel,
-           bake_ops, render_panel)
+           solve, export_spec, load_solution, bake_ops,
+           main_panel, transitions_panel, actor_panel, solve_panel, render_panel)
 
 CLASSES = tuple(properties.classes) + tuple(cls for mod in MODULES for cls in mod.classes)
 
