@@ -31,7 +31,7 @@ class VSPRITES_PT_render(bpy.types.Panel):
         box.label(text="Bake", icon="RENDER_RESULT")
         box.prop(settings, "bake_folder")
         box.operator("video_sprites.bake", icon="IMAGE_DATA")
-        state = bake.bake_state(scene)
+        state = bake.bake_state_for_panel(scene)
         if state is None:
             box.label(text="Baked and up to date", icon="CHECKMARK")
         else:

@@ -17,6 +17,7 @@ scene (main thread), :func:`run_bake` writes files (any thread, no bpy),
 """
 
 import os
+import time
 from dataclasses import dataclass
 
 import bpy
@@ -270,3 +271,20 @@ def bake_state(scene):
     if not found:
         return "no sprite actor of the scene has a stored solution: solve and bake first"
     return None
+
+
+_state_memo = {}
+
+
+def bake_state_for_panel(scene, max_age=1.0):
+    """:func:`bake_state`, recomputed at most every ``max_age`` seconds per scene.
+
+    The panel redraws on every mouse move; reading the stored solution and
+    the bake folders each time would make the sidebar sluggish on big scenes.
+    """
+    now = time.monotonic()
+    hit = _state_memo.get(scene.name)
+    if hit is None or now - hit[0] > max_age:
+        hit = (now, bake_state(scene))
+        _state_memo[scene.name] = hit
+    return hit[1]

@@ -153,3 +153,11 @@ def test_panels_draw_in_every_state(addon, library_path):
     assert bpy.ops.video_sprites.browse_sprites() == {"FINISHED"}
     log = draw(addon, "actor_panel", "VSPRITES_PT_tagging")
     assert ("operator", "video_sprites.tag_range") in log and any(k == "icon" for k, _ in log)
+
+
+def test_render_panel_draws_before_and_after_a_bake(addon, library_path):
+    scene = bpy.context.scene
+    scene.render.fps = 30
+    log = draw(addon, "render_panel", "VSPRITES_PT_render")
+    assert ("operator", "video_sprites.bake") in log and ("prop", "render_engine") in log
+    assert any(k == "label" and "solve" in t for k, t in log)
