@@ -15,7 +15,7 @@ from ..core.library import load_library
 from ..core.transition_store import has_transitions
 
 __all__ = ["library_item", "library_abspath", "stored_path", "active_library", "add_library", "remove_library",
-           "open_library", "actor_library", "forget_cache", "relative_paths", "register", "unregister"]
+           "open_library", "actor_library", "forget_cache", "relative_paths", "footage_library", "register", "unregister"]
 
 _cache = {}
 
@@ -173,6 +173,25 @@ def actor_library(obj, need_transitions=False, scene=None):
             raise VideoSpritesError(f"actor {obj.name!r}: library {item.name!r} has no transitions yet; "
                                     "run Find Transitions on it", actor=obj.name, path=path)
     return item, lib
+
+
+def footage_library(scene):
+    """The opened library of the scene's first actor that has one, else the active library.
+
+    Where the footage's background and camera come from.
+    """
+    for obj in sorted(scene.objects, key=lambda o: o.name):
+        settings = getattr(obj, "video_sprites_actor", None)
+        if settings is None or not settings.is_actor:
+            continue
+        try:
+            return actor_library(obj, scene=scene)[1]
+        except VideoSpritesError:
+            continue
+    settings = scene.video_sprites
+    if 0 <= settings.active_library < len(settings.libraries):
+        return open_library(library_abspath(settings.libraries[settings.active_library]))
+    raise VideoSpritesError("no sprite library to take the footage's background or camera from")
 
 
 def relative_paths(scene, blend_path):

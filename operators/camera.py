@@ -1,0 +1,49 @@
+"""Camera from File: a Blender camera with the footage's calibrated pose and lens (:mod:`scene.camera`)."""
+
+import os
+
+import bpy
+from bpy.props import BoolProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+from ..core.camera import Camera
+from ..core.errors import VideoSpritesError
+from ..scene import camera, libraries
+
+
+class VIDEO_SPRITES_OT_camera_from_file(bpy.types.Operator, ImportHelper):
+    """A camera with the footage's calibrated pose and lens (CAMERA.json, or the library's own)"""
+
+    bl_idname = "video_sprites.camera_from_file"
+    bl_label = "Camera from File"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+    from_library: BoolProperty(name="Footage Camera", default=False,
+                               description="Use the camera recorded in the footage's library")
+
+    def invoke(self, context, event):
+        if self.from_library:
+            return self.execute(context)
+        return ImportHelper.invoke(self, context, event)
+
+    def execute(self, context):
+        scene = context.scene
+        try:
+            if self.from_library:
+                lib = libraries.footage_library(scene)
+                if not lib.camera:
+                    raise VideoSpritesError(f"library {os.path.basename(lib.path)} records no camera")
+                source = Camera.from_json(lib.camera, source=f"library {os.path.basename(lib.path)}")
+            else:
+                source = self.filepath
+            obj = camera.camera_from_file(scene, source)
+        except VideoSpritesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"scene camera: {obj.name}, {scene.render.resolution_x}x{scene.render.resolution_y}")
+        return {"FINISHED"}
+
+
+classes = (VIDEO_SPRITES_OT_camera_from_file,)
