@@ -1,4 +1,9 @@
-"""Render Animation: the baked scene's frames over the plate, a contact sheet, optionally an MP4."""
+"""Render Animation: the baked scene's frames over the plate, a contact sheet, optionally an MP4.
+
+Interactively it renders one frame per timer tick, so the status bar shows
+progress and Esc stops between frames (the output folder is then left as it
+was); run from a script it renders them all at once.
+"""
 
 import os
 
@@ -12,34 +17,111 @@ from ._job import job_idle
 
 
 class VIDEO_SPRITES_OT_render_animation(bpy.types.Operator):
-    """Render the scene's frames over the plate into the output folder, with a contact sheet"""
+    """Render the scene's frames over the plate into the output folder, with a contact sheet (Esc stops)"""
 
     bl_idname = "video_sprites.render_animation"
     bl_label = "Render Animation"
 
     movie: BoolProperty(name="Movie", default=False, description="Also write an MP4 (H.264)")
 
+    _timer = None
+    _steps = None
+
     @classmethod
     def poll(cls, context):
         return job_idle(cls, context)
 
-    def execute(self, context):
+    def _start(self, context):
         scene = context.scene
         settings = scene.video_sprites
+        render.configure_render(scene, settings.render_engine, settings.render_samples,
+                                scene.render.resolution_percentage)
+        self._steps = render.iter_render(scene, settings.render_output)
+
+    def _finish(self, context, paths):
+        scene = context.scene
+        out = os.path.dirname(paths[0])
+        step = max(1, len(paths) // 16)
+        write_contact_sheet(os.path.join(out, "contact_sheet.png"), paths[::step][:16])
+        if self.movie:
+            render.render_movie(scene, os.path.join(out, "animation.mp4"))
+        self.report({"INFO"}, f"rendered {len(paths)} frames into {out}")
+        return {"FINISHED"}
+
+    def execute(self, context):
         try:
-            render.configure_render(scene, settings.render_engine, settings.render_samples,
-                                    scene.render.resolution_percentage)
-            paths = render.render_frames(scene, settings.render_output)
-            out = os.path.dirname(paths[0])
-            step = max(1, len(paths) // 16)
-            write_contact_sheet(os.path.join(out, "contact_sheet.png"), paths[::step][:16])
-            if self.movie:
-                render.render_movie(scene, os.path.join(out, "animation.mp4"))
+            self._start(context)
+            while True:
+                next(self._steps)
+        except StopIteration as end:
+            try:
+                return self._finish(context, end.value)
+            except VideoSpritesError as err:
+                self.report({"ERROR"}, str(err))
+                return {"CANCELLED"}
         except VideoSpritesError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        self.report({"INFO"}, f"rendered {len(paths)} frames into {out}")
-        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        try:
+            self._start(context)
+        except VideoSpritesError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        wm = context.window_manager
+        job = wm.video_sprites_job
+        job.running, job.label, job.progress, job.message, job.error = True, "Render", 0.0, "", ""
+        self._timer = wm.event_timer_add(0.05, window=context.window)
+        wm.modal_handler_add(self)
+        wm.progress_begin(0, 1000)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC" and event.value == "PRESS":
+            self.cancel(context)
+            self.report({"WARNING"}, "Render: stopped; the output folder is as it was")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            done, total, frame = next(self._steps)
+        except StopIteration as end:
+            self._end(context)
+            try:
+                return self._finish(context, end.value)
+            except VideoSpritesError as err:
+                self.report({"ERROR"}, str(err))
+                return {"CANCELLED"}
+        except VideoSpritesError as err:
+            self._end(context)
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.video_sprites_job.progress = done / total
+        wm.video_sprites_job.message = f"frame {frame} ({done} of {total})"
+        wm.progress_update(int(1000 * done / total))
+        ws = getattr(context, "workspace", None)
+        if ws is not None:
+            ws.status_text_set(f"Render: frame {frame}, {done} of {total}  (Esc to stop)")
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+            wm.progress_end()
+        wm.video_sprites_job.running = False
+        ws = getattr(context, "workspace", None)
+        if ws is not None:
+            ws.status_text_set(None)
+
+    def cancel(self, context):
+        if self._steps is not None:
+            self._steps.close()  # removes the frames rendered so far
+            self._steps = None
+        self._end(context)
 
 
 classes = (VIDEO_SPRITES_OT_render_animation,)

@@ -25,7 +25,7 @@ from ..core.progress import check_cancel, report
 from . import actors, plate
 from .bake import bake_state
 
-__all__ = ["configure_render", "engine_id", "check_ready", "render_frames", "render_movie", "frame_name"]
+__all__ = ["configure_render", "engine_id", "check_ready", "iter_render", "render_frames", "render_movie", "frame_name"]
 
 _IS_5 = bpy.app.version >= (5, 0, 0)
 
@@ -217,6 +217,47 @@ def _render_still(scene, path):
         raise VideoSpritesError(f"rendering frame {scene.frame_current} failed (nothing was written)")
 
 
+def iter_render(scene, out_dir, frames=None):
+    """Render ``frames`` one at a time: a generator for modal operators.
+
+    Yields ``(done, total, frame)`` after each frame; its return value (the
+    ``StopIteration`` value) is the list of PNG paths. The frames go to a hidden
+    folder and move into ``out_dir`` only when all are rendered; closing the
+    generator early (Esc) removes them, so ``out_dir`` is as it was.
+    Checks and errors as :func:`render_frames`.
+    """
+    frames = check_ready(scene, frames)
+    out = _output_folder(out_dir)
+    made = not os.path.isdir(out)
+    if made:
+        os.mkdir(out)
+    try:
+        tmp = _make_temp(out, ".frames.", ".partial", directory=True)
+    except OSError as err:
+        if made:
+            os.rmdir(out)
+        raise VideoSpritesError(f"cannot render into {out}: {err.strerror}", path=out) from None
+    paths = []
+    try:
+        with _Settings(scene):
+            _png(scene)
+            for k, f in enumerate(frames):
+                scene.frame_set(f)
+                _render_still(scene, os.path.join(tmp, frame_name(f)))
+                yield k + 1, len(frames), f
+        for f in frames:
+            final = os.path.join(out, frame_name(f))
+            os.replace(os.path.join(tmp, frame_name(f)), final)
+            paths.append(final)
+    except BaseException:  # GeneratorExit too: an early close leaves nothing behind
+        shutil.rmtree(tmp, ignore_errors=True)
+        if made and not os.listdir(out):
+            os.rmdir(out)
+        raise
+    shutil.rmtree(tmp, ignore_errors=True)
+    return paths
+
+
 def render_frames(scene, out_dir, frames=None, progress=None, cancel=None):
     """Render ``frames`` (the scene's range by default) as ``out_dir/0001.png ...``.
 
@@ -240,37 +281,16 @@ def render_frames(scene, out_dir, frames=None, progress=None, cancel=None):
         See :func:`check_ready`, or an output folder that cannot be written.
         Nothing in ``out_dir`` changes then, nor when cancelled.
     """
-    frames = check_ready(scene, frames)
-    out = _output_folder(out_dir)
-    made = not os.path.isdir(out)
-    if made:
-        os.mkdir(out)
+    steps = iter_render(scene, out_dir, frames)
     try:
-        tmp = _make_temp(out, ".frames.", ".partial", directory=True)
-    except OSError as err:
-        if made:
-            os.rmdir(out)
-        raise VideoSpritesError(f"cannot render into {out}: {err.strerror}", path=out) from None
-    paths = []
-    try:
-        with _Settings(scene):
-            _png(scene)
-            for k, f in enumerate(frames):
-                check_cancel(cancel)
-                report(progress, k / len(frames), f"frame {f}")
-                scene.frame_set(f)
-                _render_still(scene, os.path.join(tmp, frame_name(f)))
-        check_cancel(cancel)
-        for f in frames:
-            final = os.path.join(out, frame_name(f))
-            os.replace(os.path.join(tmp, frame_name(f)), final)
-            paths.append(final)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if made and not os.listdir(out):
-            os.rmdir(out)
-        raise
-    shutil.rmtree(tmp, ignore_errors=True)
+        while True:
+            check_cancel(cancel)
+            done, total, f = next(steps)
+            report(progress, done / total, f"frame {f}")
+    except StopIteration as end:
+        paths = end.value
+    finally:
+        steps.close()
     report(progress, 1.0, f"rendered {len(paths)} frames")
     return paths
 

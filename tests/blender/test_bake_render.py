@@ -490,3 +490,24 @@ def test_the_operators_bake_set_the_footage_plate_and_camera_and_render(addon, p
     assert clip.frame_duration == 3
     sheet = _pixels(tmp_path / "frames" / "contact_sheet.png")
     assert sheet.shape[1] == 960 // 3 * 3
+
+    # interactively: a frame per timer tick, Esc between frames leaves the folder as it was
+    import types
+
+    op_cls = _mod(addon, "operators.render").VIDEO_SPRITES_OT_render_animation
+    reports = []
+    shell = types.SimpleNamespace(movie=False, _timer=None, _steps=None,
+                                  report=lambda kind, msg: reports.append((set(kind), msg)))
+    for name in ("_start", "_finish", "modal", "_end", "cancel"):
+        setattr(shell, name, types.MethodType(getattr(op_cls, name), shell))
+    before = sorted(os.listdir(tmp_path / "frames"))
+    tick, esc = types.SimpleNamespace(type="TIMER", value="NOTHING"), types.SimpleNamespace(type="ESC", value="PRESS")
+    shell._start(bpy.context)
+    assert shell.modal(bpy.context, tick) == {"RUNNING_MODAL"}
+    assert shell.modal(bpy.context, esc) == {"CANCELLED"}
+    assert sorted(os.listdir(tmp_path / "frames")) == before
+    settings.render_output = str(tmp_path / "frames2")
+    shell._start(bpy.context)
+    results = [shell.modal(bpy.context, tick) for _ in range(4)]
+    assert results == [{"RUNNING_MODAL"}] * 3 + [{"FINISHED"}]
+    assert sorted(os.listdir(tmp_path / "frames2")) == ["0001.png", "0002.png", "0003.png", "contact_sheet.png"]
