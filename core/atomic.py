@@ -15,13 +15,13 @@ import shutil
 
 from .errors import VideoSpritesError
 
-__all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_directory"]
+__all__ = ["make_temp", "atomic_write_bytes", "atomic_write_json", "atomic_directory"]
 
 
 _BINARY = getattr(os, "O_BINARY", 0)  # Windows: no newline translation
 
 
-def _make_temp(folder, prefix, suffix, directory=False):
+def make_temp(folder, prefix, suffix, directory=False):
     """Create a fresh file (returns an open fd and its path) or folder (its path) in ``folder``.
 
     Modes are 0666 / 0777 less the umask, as for ``open()`` and ``os.mkdir``.
@@ -50,7 +50,7 @@ def atomic_write_bytes(path, data):
     """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = _make_temp(folder, "." + os.path.basename(path) + ".", ".tmp")
+    fd, tmp = make_temp(folder, "." + os.path.basename(path) + ".", ".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -90,11 +90,11 @@ def atomic_directory(dest, overwrite=False):
     parent = os.path.dirname(dest)
     if not os.path.isdir(parent):
         raise VideoSpritesError(f"cannot write {dest}: folder {parent} does not exist")
-    tmp = _make_temp(parent, "." + os.path.basename(dest) + ".", ".partial", directory=True)
+    tmp = make_temp(parent, "." + os.path.basename(dest) + ".", ".partial", directory=True)
     try:
         yield tmp
         if os.path.exists(dest):
-            old = _make_temp(parent, "." + os.path.basename(dest) + ".", ".old", directory=True)
+            old = make_temp(parent, "." + os.path.basename(dest) + ".", ".old", directory=True)
             os.rmdir(old)
             os.rename(dest, old)
             try:
@@ -108,3 +108,6 @@ def atomic_directory(dest, overwrite=False):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+_make_temp = make_temp  # TEMPORARY alias while animate.py moves to the public name

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .atomic import _make_temp, atomic_write_json
+from .atomic import make_temp, atomic_write_json
 from .errors import VideoSpritesError
 from .library import BACKGROUND_PNG
 from .progress import check_cancel, report
@@ -230,7 +230,7 @@ def stage_actor(actor, library, folder, progress=None, cancel=None):
     h, w = library.rgba.shape[1:3]
     files = tuple(frame_file(k) for k in range(len(frames)))
     try:
-        tmp = _make_temp(parent, "." + os.path.basename(folder) + ".", ".partial", directory=True)
+        tmp = make_temp(parent, "." + os.path.basename(folder) + ".", ".partial", directory=True)
     except OSError as err:
         raise VideoSpritesError(f"cannot bake actor {name!r}: {parent} is not writable ({err.strerror})",
                                 path=folder, actor=name) from None
@@ -310,7 +310,7 @@ def _swap_in(tmp, folder, old):
         raise VideoSpritesError(f"{folder}: {', '.join(sorted(clash)[:3])} would be overwritten but the last bake "
                                 "did not write it; move it away or bake into another folder", path=folder)
     parent = os.path.dirname(folder)
-    aside = _make_temp(parent, "." + os.path.basename(folder) + ".", ".old", directory=True)
+    aside = make_temp(parent, "." + os.path.basename(folder) + ".", ".old", directory=True)
     os.rmdir(aside)
     os.rename(folder, aside)
     moved = []

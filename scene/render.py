@@ -19,7 +19,7 @@ import shutil
 
 import bpy
 
-from ..core.atomic import _make_temp
+from ..core.atomic import make_temp
 from ..core.errors import VideoSpritesError
 from ..core.progress import check_cancel, report
 from . import actors, plate
@@ -158,7 +158,7 @@ def _output_folder(out_dir):
     # A real probe: os.access says yes to root even in a read-only or immutable folder.
     where = out if os.path.isdir(out) else parent
     try:
-        os.rmdir(_make_temp(where, ".probe.", ".tmp", directory=True))
+        os.rmdir(make_temp(where, ".probe.", ".tmp", directory=True))
     except OSError as err:
         raise VideoSpritesError(f"cannot render into {out}: {where} is not writable ({err.strerror})",
                                 path=out) from None
@@ -232,7 +232,7 @@ def iter_render(scene, out_dir, frames=None):
     if made:
         os.mkdir(out)
     try:
-        tmp = _make_temp(out, ".frames.", ".partial", directory=True)
+        tmp = make_temp(out, ".frames.", ".partial", directory=True)
     except OSError as err:
         if made:
             os.rmdir(out)
@@ -313,7 +313,7 @@ def render_movie(scene, path, frames=None):
         os.mkdir(folder)
     if not bpy.app.ffmpeg.supported:  # pragma: no cover - the bpy wheels ship ffmpeg
         raise VideoSpritesError("this Blender was built without FFmpeg: render frames instead")
-    tmp = _make_temp(folder, ".movie.", ".partial", directory=True)
+    tmp = make_temp(folder, ".movie.", ".partial", directory=True)
     try:
         with _Settings(scene):
             r = scene.render
