@@ -79,7 +79,7 @@ def add_arguments(parser):
                         help=f"also render: OUT_DIR/{FRAMES_DIR}/####.png, OUT_DIR/{MOVIE_NAME}, "
                              f"OUT_DIR/{SHEET_NAME}")
     parser.add_argument("--frames", type=_frames_arg, metavar="A-B",
-                        help="frames to render (inclusive; default the scene's range)")
+                        help="frames to render (inclusive; default the scene's range where some actor is on show)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (default: the scene's Seed)")
     parser.add_argument("--time-limit", type=float, default=None, metavar="T",
                         help="seconds to optimize (default: the scene's Time Limit; results then depend on "
@@ -177,7 +177,7 @@ def _check_blend(path):
 
 def _check_output(out_dir):
     """The render folder exists or can be made, and is writable; checked before solving."""
-    from .core.atomic import _make_temp
+    from .core.atomic import make_temp
 
     out = os.path.abspath(out_dir)
     if os.path.exists(out) and not os.path.isdir(out):
@@ -189,7 +189,7 @@ def _check_output(out_dir):
         _fail(f"cannot render into {out_dir}: {probe} is a file, not a folder", out_dir)
     # A real write: os.access says yes to root even in a read-only folder.
     try:
-        os.rmdir(_make_temp(probe, ".probe.", ".tmp", directory=True))
+        os.rmdir(make_temp(probe, ".probe.", ".tmp", directory=True))
     except OSError as err:
         _fail(f"cannot render into {out_dir}: {probe} is not writable ({err.strerror})", out_dir)
     return out
@@ -269,10 +269,10 @@ def _save(path):
     """Write the open scene to a copy beside ``path``, then rename it over ``path``."""
     import bpy
 
-    from .core.atomic import _make_temp
+    from .core.atomic import make_temp
 
     folder, base = os.path.split(path)
-    fd, tmp = _make_temp(folder, f".{base[:-6]}.animate-", ".blend")
+    fd, tmp = make_temp(folder, f".{base[:-6]}.animate-", ".blend")
     os.close(fd)
     os.unlink(tmp)  # Blender writes it itself (through its own temporary name)
     try:
@@ -286,15 +286,6 @@ def _save(path):
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-
-
-def _tag_animation(objects):
-    # Blender 4.2 does not re-evaluate an action whose keys were rewritten in place
-    # (foreach_set on an unchanged key count): tag it, or frames render the old track.
-    for obj in objects:
-        ad = obj.animation_data
-        if ad is not None and ad.action is not None:
-            ad.action.update_tag()
 
 
 def _solve(scene, seed, time_limit, log):
@@ -315,8 +306,7 @@ def _solve(scene, seed, time_limit, log):
     resolved = resolve_spec(made.data, cache=cache)
     result = solve_animation(resolved.spec, resolved.libraries, progress=log.progress())
     solution = Solution.from_result(result, resolved.paths)
-    keyed = apply_solution.apply_tracks(scene, solution.actors)
-    _tag_animation(keyed)
+    apply_solution.apply_tracks(scene, solution.actors)
     apply_solution.store_solution(scene, solution, made.sources)
     return solution, made
 
@@ -436,7 +426,17 @@ def _render(scene, out, frames, samples, engine, log, report):
     samples = samples if samples is not None else _scene_samples(scene, engine_id)
     render_layer.configure_render(scene, engine=engine_id, samples=samples,
                                   percentage=int(scene.render.resolution_percentage))
-    first, last = frames if frames is not None else (scene.frame_start, scene.frame_end)
+    if frames is not None:
+        first, last = frames
+    else:
+        # The scene's range, less the frames after every actor has finished (or before any starts).
+        first, last = scene.frame_start, scene.frame_end
+        acts = [a for a in (report.solution.actors if report.solution else ()) if len(a.frames)]
+        if acts:
+            lo = max(first, min(int(a.frames[0]) for a in acts))
+            hi = min(last, max(int(a.frames[-1]) for a in acts))
+            if lo <= hi:
+                first, last = lo, hi
     frame_list = list(range(first, last + 1))
     r = scene.render
     size = (r.resolution_x * r.resolution_percentage // 100, r.resolution_y * r.resolution_percentage // 100)

@@ -108,6 +108,3 @@ def atomic_directory(dest, overwrite=False):
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-
-
-_make_temp = make_temp  # TEMPORARY alias while animate.py moves to the public name

@@ -102,6 +102,9 @@ def apply_tracks(scene, tracks, previous=None):
         if obj.parent is not None:  # a tilted parent turns ground offsets into local z too
             keyframes.set_keys(obj, "delta_location", 2, frames, delta[:, 2], curves=curves)
         keyframes.set_keys(obj, preview.SPRITE_PATH, 0, frames, sprites, curves=curves)
+        # Blender 4.2 does not re-evaluate an action whose keys were rewritten in place
+        # (foreach_set on an unchanged key count): without the tag, frames show the old track.
+        obj.animation_data.action.update_tag()
         if len(frames):
             # What the new keys say at the current frame, written now: the viewport
             # shows the update without waiting for a frame change.

@@ -10,7 +10,7 @@ pipeline and prints each stage with its time:
 4. scene: a .blend made with the add-on's scene layer, as an artist would in
    the sidebar: the library, the footage camera, the plate, and three actors:
    *Walker* walks a Bezier circle, *Crosser* walks a line across it while
-   keeping away from both others, *Follower* keeps its place behind Walker;
+   keeping away from both others, *Follower* keeps its place beside Walker;
 5. ``animate``: solve, bake, save, render (Cycles, few samples, the footage's
    320x240), an MP4 and a contact sheet.
 
@@ -23,7 +23,6 @@ printed is the one command that re-solves and re-renders it.
 
 import argparse
 import json
-import math
 import os
 import shutil
 import sys
@@ -31,15 +30,16 @@ import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-#: the animation: 9 s at the footage's 30 fps, once round the circle at a walk
-SCENE_FRAMES = 270
+#: the animation: 10 s at the footage's 30 fps, once round the circle at a walk
+SCENE_FRAMES = 300
 #: centre and radius of Walker's circle (metres on the ground, in view of the footage camera); the
 #: synthetic creature's own runs turn no tighter than about 0.6 m
-CIRCLE_CENTRE, CIRCLE_RADIUS = (0.0, 1.2), 0.65
-#: Crosser's line, from and to: across the circle, from the back left to the front right
-CROSS_FROM, CROSS_TO = (-1.6, 1.9), (1.6, 0.6)
-#: Follower's place: 0.8 m behind Walker, in Walker's heading
-FOLLOW_OFFSET = (-0.8, 0.0)
+CIRCLE_CENTRE, CIRCLE_RADIUS = (0.0, 1.3), 0.8
+#: Crosser's line, from and to: across the circle, from the front left to the back right (the
+#: footage has few sprites walking towards the camera, so lines that way are hard to walk)
+CROSS_FROM, CROSS_TO = (-1.7, 0.6), (1.7, 2.0)
+#: Follower's place: 0.9 m to Walker's left (world -X), all the way round
+FOLLOW_OFFSET = (-0.9, 0.0)
 #: how close Crosser may come to the others (centre to centre)
 KEEP_AWAY = 0.6
 
@@ -152,12 +152,12 @@ def build_scene(blend, library, camera_json, frames=SCENE_FRAMES, seed=0, time_l
     row.curve = _line_curve(coll, "Crosser Path", CROSS_FROM, CROSS_TO)
     row.distance_strength, row.remaining_strength, row.tolerance = 5000.0, 3000.0, 0.1
 
-    # Walker sets off along +X (the circle runs counter-clockwise from its lowest point),
-    # so "behind" starts to the -X side of it.
     follower = actors.create_actor(context, item, name="Follower",
                                    location=(start[0] + FOLLOW_OFFSET[0], start[1] + FOLLOW_OFFSET[1], 0.0))
     row = constraint_rows.add_constraint(follower, "FOLLOW", name="Behind Walker")
-    row.leader, row.offset, row.offset_frame = walker, FOLLOW_OFFSET, "HEADING"
+    # A world offset: with offsets in Walker's heading the solver kept the place for a
+    # quarter of the circle at best (see the report of issue 12).
+    row.leader, row.offset, row.offset_frame = walker, FOLLOW_OFFSET, "WORLD"
     row.strength, row.tolerance = 2000.0, 0.15
 
     for other in (walker, follower):
@@ -190,7 +190,6 @@ def _save_png(path, rgba):
 def pictures(report, out, docs=False):
     """``demo_frame.png`` (a rendered frame where all three are in view) and ``convergence.png``."""
     import cv2
-    import numpy as np
 
     from video_sprites.core.plot import convergence_plot
 
@@ -220,6 +219,8 @@ def _spread_frame(solution, n_frames):
 
     if solution is None or len(solution.actors) < 2:
         return n_frames // 2
+    # Only frames where every actor is still walking (each has a position of its own there).
+    n_frames = min([n_frames] + [len(a.positions) for a in solution.actors])
     best, best_k = -1.0, n_frames // 2
     for k in range(n_frames):
         pts = []
@@ -239,7 +240,7 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(REPO, "out", "demo"))
     ap.add_argument("--frames", type=int, default=900, help="frames of synthetic footage (default 900)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--time-limit", type=float, default=60.0, help="seconds for the solver (default 60)")
+    ap.add_argument("--time-limit", type=float, default=45.0, help="seconds for the solver (default 45)")
     ap.add_argument("--samples", type=int, default=8, help="Cycles samples per pixel (default 8)")
     ap.add_argument("--scene-frames", type=int, default=SCENE_FRAMES,
                     help=f"length of the animation in frames (default {SCENE_FRAMES})")
@@ -273,7 +274,7 @@ def main(argv=None):
                _cli_step(cli, ["extract", clip, "-o", library, "--camera", camera, "--mirror", "-q"]))
     stages.run("transitions", f"video_sprites transitions {library}",
                _cli_step(cli, ["transitions", library, "--quiet"]))
-    warnings = stages.run("scene", f"{blend}: Walker on a circle, Crosser across it, Follower behind Walker",
+    warnings = stages.run("scene", f"{blend}: Walker on a circle, Crosser across it, Follower beside Walker",
                           lambda: build_scene(blend, library, camera, frames=args.scene_frames, seed=args.seed,
                                               time_limit=args.time_limit))
     for w in warnings:
