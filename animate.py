@@ -451,7 +451,7 @@ def _render(scene, out, frames, samples, engine, log, report):
 
     movie = os.path.join(out, MOVIE_NAME)
     log.begin("movie", movie)
-    report.movie = render_layer.render_movie(scene, movie, frames=frame_list) or movie
+    report.movie = render_layer.render_movie(scene, movie, pngs=pngs) or movie
     log.end(f"MP4 H.264, {len(frame_list)} frames at {scene.render.fps / scene.render.fps_base:g} fps")
 
     sheet = os.path.join(out, SHEET_NAME)

@@ -44,7 +44,7 @@ class VIDEO_SPRITES_OT_render_animation(bpy.types.Operator):
         step = max(1, len(paths) // 16)
         write_contact_sheet(os.path.join(out, "contact_sheet.png"), paths[::step][:16])
         if self.movie:
-            render.render_movie(scene, os.path.join(out, "animation.mp4"))
+            render.render_movie(scene, os.path.join(out, "animation.mp4"), pngs=paths)
         self.report({"INFO"}, f"rendered {len(paths)} frames into {out}")
         return {"FINISHED"}
 

@@ -295,8 +295,48 @@ def render_frames(scene, out_dir, frames=None, progress=None, cancel=None):
     return paths
 
 
-def render_movie(scene, path, frames=None):
-    """Render ``frames`` (a consecutive range; the scene's by default) as an MP4 (H.264) at ``path``.
+def _ffmpeg_settings(r):
+    im = r.image_settings
+    if _IS_5:
+        im.media_type = "VIDEO"  # file_format 'FFMPEG' is not an IMAGE format on 5.0
+    im.file_format = "FFMPEG"
+    im.color_mode = "RGB"
+    r.ffmpeg.format = "MPEG4"
+    r.ffmpeg.codec = "H264"
+    r.ffmpeg.constant_rate_factor = "HIGH"
+    r.ffmpeg.ffmpeg_preset = "REALTIME"
+    r.use_file_extension = True
+
+
+def _encode_pngs(scene, pngs, tmp):
+    """Encode rendered PNGs (one folder, in frame order) with a throw-away sequencer scene."""
+    movie = bpy.data.scenes.new(".VS Movie")
+    try:
+        r, src = movie.render, scene.render
+        r.resolution_x, r.resolution_y, r.resolution_percentage = src.resolution_x, src.resolution_y, \
+            src.resolution_percentage
+        r.fps, r.fps_base = src.fps, src.fps_base
+        movie.view_settings.view_transform = "Standard"  # the PNGs are display colours already
+        edit = movie.sequence_editor_create()
+        strips = getattr(edit, "strips", None)
+        if strips is None:  # Blender 4.2: the strips are "sequences"
+            strips = edit.sequences
+        strip = strips.new_image("frames", pngs[0], 1, 1)
+        for p in pngs[1:]:
+            strip.elements.append(os.path.basename(p))
+        movie.frame_start, movie.frame_end = 1, len(pngs)
+        _ffmpeg_settings(r)
+        r.filepath = os.path.join(tmp, "movie_")
+        return bpy.ops.render.render(animation=True, scene=movie.name)
+    finally:
+        bpy.data.scenes.remove(movie)
+
+
+def render_movie(scene, path, frames=None, pngs=None):
+    """An MP4 (H.264) of ``frames`` (a consecutive range; the scene's by default) at ``path``.
+
+    With ``pngs`` (frames already rendered, e.g. by :func:`render_frames`) they
+    are encoded as they are, in seconds, instead of rendering every frame again.
 
     Returns
     -------
@@ -304,9 +344,14 @@ def render_movie(scene, path, frames=None):
         The movie's absolute path. An existing file there is replaced only once
         the new one is complete.
     """
-    frames = check_ready(scene, frames)
-    if frames != list(range(frames[0], frames[0] + len(frames))):
-        raise VideoSpritesError("a movie needs consecutive frames")
+    if pngs is None:
+        frames = check_ready(scene, frames)
+        if frames != list(range(frames[0], frames[0] + len(frames))):
+            raise VideoSpritesError("a movie needs consecutive frames")
+    else:
+        pngs = [os.path.abspath(p) for p in pngs]
+        if not pngs or len({os.path.dirname(p) for p in pngs}) != 1 or not all(map(os.path.isfile, pngs)):
+            raise VideoSpritesError("a movie from rendered frames needs their PNGs, all in one folder")
     final = os.path.normpath(os.path.abspath(bpy.path.abspath(os.fspath(path))))
     folder = _output_folder(os.path.dirname(final))
     if not os.path.isdir(folder):
@@ -315,21 +360,14 @@ def render_movie(scene, path, frames=None):
         raise VideoSpritesError("this Blender was built without FFmpeg: render frames instead")
     tmp = make_temp(folder, ".movie.", ".partial", directory=True)
     try:
-        with _Settings(scene):
-            r = scene.render
-            im = r.image_settings
-            if _IS_5:
-                im.media_type = "VIDEO"  # file_format 'FFMPEG' is not an IMAGE format on 5.0
-            im.file_format = "FFMPEG"
-            im.color_mode = "RGB"
-            r.ffmpeg.format = "MPEG4"
-            r.ffmpeg.codec = "H264"
-            r.ffmpeg.constant_rate_factor = "HIGH"
-            r.ffmpeg.ffmpeg_preset = "REALTIME"
-            r.filepath = os.path.join(tmp, "movie_")
-            r.use_file_extension = True
-            scene.frame_start, scene.frame_end = frames[0], frames[-1]
-            result = bpy.ops.render.render(animation=True, scene=scene.name)
+        if pngs is not None:
+            result = _encode_pngs(scene, pngs, tmp)
+        else:
+            with _Settings(scene):
+                _ffmpeg_settings(scene.render)
+                scene.render.filepath = os.path.join(tmp, "movie_")
+                scene.frame_start, scene.frame_end = frames[0], frames[-1]
+                result = bpy.ops.render.render(animation=True, scene=scene.name)
         made = [n for n in os.listdir(tmp) if n.lower().endswith(".mp4")]
         if "FINISHED" not in result or len(made) != 1:
             raise VideoSpritesError(f"rendering the movie {final} failed (nothing was written)", path=final)
