@@ -147,6 +147,19 @@ def main():
         t_some = median_ms(lambda tr: apply_solution.apply_tracks(scene, tr, previous=previous), some_changed,
                            args.repeat)
 
+        # What the solve operator does: at most 16 images an update, the rest on the next ticks.
+        limit = 16
+        left = set()
+        t_limited = median_ms(lambda tr: apply_solution.apply_tracks(scene, tr, image_limit=limit, left=left),
+                              lambda k: tracks_for(names, args.frames, n_sprites, k + 500), args.repeat)
+
+        def after_update(k):  # an update just left its images for later (not timed)
+            left.clear()
+            apply_solution.apply_tracks(scene, tracks_for(names, args.frames, n_sprites, k + 700), image_limit=limit,
+                                        left=left)
+
+        t_tick = median_ms(lambda _: preview.refresh_left(scene, left, limit), after_update, args.repeat)
+
         def step_frame(k):
             scene.frame_current = 2 + k  # no handler: refresh() below does its work
             return scene
@@ -161,6 +174,9 @@ def main():
         print(f"  apply_tracks, positions only:      {t_keys:7.2f} ms  ({t_keys / BUDGET_MS:.2f} x the "
               f"{BUDGET_MS:.0f} ms budget)")
         print(f"  apply_tracks, every sprite new:    {t_all:7.2f} ms  ({t_all / BUDGET_MS:.2f} x the budget)")
+        print(f"  live update, every sprite new, {limit} images now: {t_limited:7.2f} ms  "
+              f"({t_limited / BUDGET_MS:.2f} x the budget; the rest follow on later ticks)")
+        print(f"  a later tick, {limit} more images:    {t_tick:7.2f} ms")
         print(f"  live update, {n // 8} of {n} changed:     {t_some:7.2f} ms  ({t_some / BUDGET_MS:.2f} x the budget)")
         print(f"  preview refresh, {n} sprites new:   {t_refresh:7.2f} ms  ({t_refresh / n * 1e3:.0f} us per actor)")
         print(f"  frame_set with the handler:        {t_frame_set:7.2f} ms")

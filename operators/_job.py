@@ -78,6 +78,9 @@ class BackgroundJob:
     def failed(self, context, message):
         """Called on the main thread when the work failed or was cancelled (default: nothing)."""
 
+    def tick(self, context):
+        """Called on the main thread at every timer tick while the work runs (default: nothing)."""
+
     def _refuse(self, context, message):
         """Report an error in the status bar and keep it for the panels until the next run."""
         state = context.window_manager.video_sprites_job
@@ -144,6 +147,7 @@ class BackgroundJob:
         wm = context.window_manager
         state = wm.video_sprites_job
         outcome = {"RUNNING_MODAL"}
+        self.tick(context)
         for msg in self._job.poll():
             if isinstance(msg, Progress):
                 state.progress = msg.fraction

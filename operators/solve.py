@@ -13,9 +13,14 @@ import bpy
 from ..core.errors import VideoSpritesError
 from ..core.resolve import resolve_spec
 from ..core.solution import Solution, solve_animation
-from ..scene import actors, apply_solution, bake, libraries, spec_from_scene
+from ..scene import actors, apply_solution, bake, libraries, preview, spec_from_scene
 from ..scene.constraint_rows import find_constraint
 from ._job import BackgroundJob, job_idle
+
+
+#: preview images a live update rewrites at once (about 4 ms at 128 x 128); the rest follow on the next
+#: timer ticks, so one update of a crowd of 64 stays within the viewport's 20 ms
+_IMAGES_PER_TICK = 16
 
 
 def point_at_error(context, err):
@@ -73,6 +78,7 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
         self._made = made
         self._live = False
         self._applied = {}  # what the live updates keyed last, so unchanged actors are skipped
+        self._left = set()  # actors whose preview image waits for a later tick
 
         def work(progress, cancel, improve):
             result = solve_animation(resolved.spec, resolved.libraries, progress=progress, cancel=cancel,
@@ -89,9 +95,14 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
             # (the baked files stay; Bake again to render the new solution).
             scene = context.scene
             bake.unbake(scene, [scene.objects[n] for n in self._made.objects if n in scene.objects])
-        apply_solution.apply_tracks(context.scene, tracks, previous=self._applied)
+        apply_solution.apply_tracks(context.scene, tracks, previous=self._applied, image_limit=_IMAGES_PER_TICK,
+                                    left=self._left)
         self._live = True
         context.window_manager.video_sprites_job.message = f"cost {total:.6g}"
+
+    def tick(self, context):
+        if self._left:
+            preview.refresh_left(context.scene, self._left, _IMAGES_PER_TICK)
 
     def failed(self, context, message):
         if not getattr(self, "_live", False):
@@ -112,6 +123,8 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
         scene = context.scene
         bake.unbake(scene, [scene.objects[n] for n in self._made.objects if n in scene.objects])
         apply_solution.apply_tracks(scene, solution.actors)
+        self._left.clear()
+        preview.refresh(scene)  # the images a live update left for later ticks
         apply_solution.store_solution(scene, solution, self._made.sources)
         stopped = solution.stats.get("stopped")
         for line in solution.unmet:

@@ -50,7 +50,7 @@ def _checked(track):
     return name, frames, sprites, positions
 
 
-def apply_tracks(scene, tracks, previous=None):
+def apply_tracks(scene, tracks, previous=None, image_limit=None, left=None):
     """Keyframe solved tracks onto the scene's actors and show their current sprites.
 
     Parameters
@@ -67,6 +67,10 @@ def apply_tracks(scene, tracks, previous=None):
         tracks equal to their entry are skipped and the dict is updated. A
         live solve keeps one per run: between two updates most actors of a
         crowd did not change.
+    image_limit : int, optional
+        Rewrite at most this many preview images now; the other actors' names go
+        into ``left`` for :func:`.preview.refresh_left` (see :func:`.preview.refresh`).
+    left : set of str, optional
 
     Returns
     -------
@@ -116,7 +120,7 @@ def apply_tracks(scene, tracks, previous=None):
         obj.video_sprites_actor.solved = True
         keyed.append(obj)
     if keyed:
-        preview.refresh(scene, keyed)
+        preview.refresh(scene, keyed, limit=image_limit, left=left)
     return keyed
 
 

@@ -21,7 +21,7 @@ from ..core.errors import VideoSpritesError
 from . import actors, keyframes
 from .libraries import library_abspath, library_item, open_library
 
-__all__ = ["register", "unregister", "refresh", "current_sprite", "SPRITE_PATH"]
+__all__ = ["register", "unregister", "refresh", "refresh_left", "current_sprite", "SPRITE_PATH"]
 
 #: the data path a solve keyframes
 SPRITE_PATH = "video_sprites_actor.sprite"
@@ -65,7 +65,7 @@ def _library(scene, name, opened):
     return lib
 
 
-def refresh(scene, objects=None):
+def refresh(scene, objects=None, limit=None, left=None):
     """Show each actor's sprite at the scene's current frame now.
 
     Parameters
@@ -73,6 +73,13 @@ def refresh(scene, objects=None):
     scene : bpy.types.Scene
     objects : iterable of bpy.types.Object, optional
         The actors to refresh; all of the scene's by default.
+    limit : int, optional
+        Write at most this many preview images (each costs Blender about a
+        quarter of a millisecond at 128 x 128); the actors not reached are
+        added to ``left``. A live solve spreads a crowd's images over its
+        next timer ticks this way, so no single update stalls the viewport.
+    left : set of str, optional
+        Receives the names of the actors not reached (needed with ``limit``).
 
     Returns
     -------
@@ -86,12 +93,24 @@ def refresh(scene, objects=None):
         settings = obj.video_sprites_actor
         if not settings.library:
             continue
+        if limit is not None and written >= limit:
+            left.add(obj.name)
+            continue
         lib = _library(scene, settings.library, opened)
         if lib is None or len(lib) == 0:
             continue
         sprite = min(max(current_sprite(obj, frame), 0), len(lib) - 1)
         written += actors.show_sprite(obj, lib, sprite)
+        if left is not None:
+            left.discard(obj.name)
     return written
+
+
+def refresh_left(scene, left, limit):
+    """Refresh up to ``limit`` of the actors named in ``left`` (see :func:`refresh`); the set shrinks."""
+    objects = [scene.objects[n] for n in sorted(left) if n in scene.objects]
+    left.intersection_update(o.name for o in objects)
+    return refresh(scene, objects, limit=limit, left=left)
 
 
 def _refresh_quietly(scene):

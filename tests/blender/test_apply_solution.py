@@ -286,3 +286,18 @@ def test_a_parented_actor_follows_its_track_in_the_world(addon, library):
     tr = track("A", n=20)
     apply.apply_tracks(bpy.context.scene, [tr])
     assert_follows(addon, a, tr, library, (1, 10, 20))
+
+
+def test_a_live_update_spreads_preview_images_over_ticks(addon, library):
+    apply = mod(addon, "scene.apply_solution")
+    preview = mod(addon, "scene.preview")
+    objs = [make_actor(addon, n, (0.0, 0.0, 0.0)) for n in ("A", "B", "C")]
+    scene = bpy.context.scene
+    left = set()
+    tracks = [track(o.name, sprite0=10 * i + 5) for i, o in enumerate(objs)]
+    apply.apply_tracks(scene, tracks, image_limit=1, left=left)
+    assert left == {"B", "C"}  # keyed, their images wait
+    assert preview.refresh_left(scene, left, 1) == 1 and left == {"C"}
+    assert preview.refresh_left(scene, left, 5) == 1 and left == set()
+    for obj, tr in zip(objs, tracks):
+        assert_follows(addon, obj, tr, library, (1, 7))

@@ -197,7 +197,7 @@ def _shell(addon, reports):
 
     class Shell(job_mod.BackgroundJob):
         job_label = op.job_label
-        prepare, finish, improved, failed = op.prepare, op.finish, op.improved, op.failed
+        prepare, finish, improved, failed, tick = op.prepare, op.finish, op.improved, op.failed, op.tick
 
         def report(self, kind, message):
             reports.append((set(kind), message))
