@@ -22,7 +22,7 @@ from .errors import VideoSpritesError
 from .library import predecessors
 from .progress import check_cancel, report
 
-__all__ = ["beam_search", "beam_search_all", "patience_for"]
+__all__ = ["beam_search", "beam_search_all", "patience_for", "extend_beams"]
 
 
 def patience_for(fps, seconds=2.0):
@@ -31,7 +31,9 @@ def patience_for(fps, seconds=2.0):
     return max(30, int(round(seconds * fps)))
 
 
-def _extend(csr, beams, at_end):
+def extend_beams(csr, beams, at_end):
+    """Every row of ``beams`` (B, L) continued by each transition out of its last sprite
+    (``at_end``) or into its first: (sum of the out-degrees, L + 1)."""
     ends = beams[:, -1] if at_end else beams[:, 0]
     starts, stops = csr.indptr[ends], csr.indptr[ends + 1]
     counts = stops - starts
@@ -104,7 +106,7 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patien
             break
         if patience is not None and best is not None and n - max(best_n, lo) > patience:
             break
-        cand = _extend(csr, beams, forward)
+        cand = extend_beams(csr, beams, forward)
         if len(cand) == 0:
             break
         lengths = np.full(len(cand), n, np.int64)

@@ -5,11 +5,20 @@ The camera follows OpenCV's convention (x right, y down, z forward): a world
 point ``X`` maps to ``x_cam = R @ X + t`` and then through ``K`` and the
 distortion coefficients to pixels.
 
-Two models:
+Three models:
 
 * ``pinhole``: intrinsics ``K``, distortion ``dist``, pose ``R``, ``t``.
 * ``topdown``: no calibration; the image is a map of the ground with one scale
   (``metres_per_pixel``), image x along world x and image y along world -y.
+  World ``(0, 0)`` is at pixel ``origin`` (default: the image centre).
+* ``side``: no calibration; a level camera looking across a floor, far enough
+  away that one scale holds (``metres_per_pixel``). Image x is world x, image
+  up is world z, and the floor is the pixel row ``origin[1]``: every ground
+  point lies on ``y = 0`` (motion across the picture only).
+
+For a camera that moves (:class:`FrameRegistrar`), ``origin`` is where the
+world origin is in the first frame; :meth:`Camera.shifted` gives the camera of
+a later frame whose content moved by an offset.
 
 The JSON form (written by :meth:`Camera.to_json`, read by :func:`load_camera`)::
 
@@ -18,6 +27,10 @@ The JSON form (written by :meth:`Camera.to_json`, read by :func:`load_camera`)::
      "R": [[...], [...], [...]], "t": [tx, ty, tz]}
     {"format": "video-sprites-camera", "version": 1, "model": "topdown",
      "image_size": [w, h], "metres_per_pixel": 0.002}
+    {"format": "video-sprites-camera", "version": 1, "model": "side",
+     "image_size": [w, h], "metres_per_pixel": 0.003, "origin": [u0, v0]}
+
+(``origin`` is optional for ``topdown``.)
 """
 
 import json
@@ -28,9 +41,11 @@ import numpy as np
 from .atomic import atomic_write_json
 from .errors import VideoSpritesError
 
-__all__ = ["Camera", "load_camera", "look_at"]
+__all__ = ["Camera", "FrameRegistrar", "load_camera", "look_at", "UNCALIBRATED"]
 
 CAMERA_FORMAT = "video-sprites-camera"
+#: the models that need no calibration: one scale, no perspective
+UNCALIBRATED = ("topdown", "side")
 
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)):
@@ -60,17 +75,34 @@ class Camera:
     K, dist, R, t : array_like, optional
         Pinhole intrinsics, distortion, and world-to-camera pose.
     metres_per_pixel : float, optional
-        Scale of a ``topdown`` camera (give this instead of K, R, t).
+        Scale of an uncalibrated camera (give this instead of K, R, t).
+    model : {"topdown", "side"}, optional
+        Which uncalibrated model (with ``metres_per_pixel``; default topdown).
+    origin : (float, float), optional
+        Pixel of the world origin (uncalibrated models): the image centre by
+        default; for ``side`` its row is the floor (default: the bottom row).
     """
 
-    def __init__(self, image_size, K=None, dist=None, R=None, t=None, metres_per_pixel=None):
+    def __init__(self, image_size, K=None, dist=None, R=None, t=None, metres_per_pixel=None, model=None,
+                 origin=None):
         self.image_size = (int(image_size[0]), int(image_size[1]))
         if metres_per_pixel is not None:
-            self.model = "topdown"
+            self.model = model or "topdown"
+            if self.model not in UNCALIBRATED:
+                raise VideoSpritesError(f"camera: unknown uncalibrated model {self.model!r}; "
+                                        f"choose {' or '.join(UNCALIBRATED)}")
             self.metres_per_pixel = float(metres_per_pixel)
-            if not self.metres_per_pixel > 0:
+            if not (self.metres_per_pixel > 0 and np.isfinite(self.metres_per_pixel)):
                 raise VideoSpritesError("camera: metres_per_pixel must be positive")
+            if origin is None:
+                origin = (self.image_size[0] / 2, self.image_size[1] / 2 if self.model == "topdown"
+                          else float(self.image_size[1]))
+            self.origin = np.asarray(origin, float).reshape(2)
+            if not np.all(np.isfinite(self.origin)):
+                raise VideoSpritesError("camera: origin must be two finite pixel coordinates")
             return
+        if model not in (None, "pinhole"):
+            raise VideoSpritesError(f"camera: model {model!r} needs metres_per_pixel")
         self.model = "pinhole"
         self.K = np.asarray(K, float).reshape(3, 3)
         self.dist = np.zeros(5) if dist is None else np.asarray(dist, float).ravel()
@@ -90,7 +122,10 @@ class Camera:
         pts = pts.reshape(-1, 3)
         if self.model == "topdown":
             uv = np.stack([pts[:, 0] / self.metres_per_pixel, -pts[:, 1] / self.metres_per_pixel], axis=1)
-            uv += np.array(self.image_size, float) / 2
+            uv += self.origin
+        elif self.model == "side":
+            uv = np.stack([pts[:, 0] / self.metres_per_pixel, -pts[:, 2] / self.metres_per_pixel], axis=1)
+            uv += self.origin
         else:
             rvec, _ = cv2.Rodrigues(self.R)
             uv, _ = cv2.projectPoints(pts.reshape(-1, 1, 3), rvec, self.t, self.K, self.dist)
@@ -122,8 +157,11 @@ class Camera:
         """
         uv = np.asarray(uv, float)
         if self.model == "topdown":
-            c = uv - np.array(self.image_size, float) / 2
+            c = uv - self.origin
             return np.stack([c[..., 0], -c[..., 1]], axis=-1) * self.metres_per_pixel
+        if self.model == "side":
+            c = uv - self.origin
+            return np.stack([c[..., 0], np.zeros_like(c[..., 0])], axis=-1) * self.metres_per_pixel
         d = self.pixel_rays(uv)
         o = self.centre
         dz = d[..., 2]
@@ -142,7 +180,7 @@ class Camera:
         perpendicular to this vector.
         """
         g = np.asarray(ground_xy, float)
-        if self.model == "topdown":
+        if self.model in UNCALIBRATED:
             return np.broadcast_to(np.array([1.0, 0.0]), g.shape).copy()
         view = g - self.centre[:2]
         right = np.stack([view[..., 1], -view[..., 0]], axis=-1)
@@ -151,17 +189,32 @@ class Camera:
     def metres_per_pixel_at(self, ground_xy):
         """Size in metres of one pixel on a camera-facing billboard standing at ``ground_xy``."""
         g = np.asarray(ground_xy, float)
-        if self.model == "topdown":
+        if self.model in UNCALIBRATED:
             return np.full(g.shape[:-1], self.metres_per_pixel)
         p = np.concatenate([g, np.zeros(g.shape[:-1] + (1,))], axis=-1)
         return self.depth(p) / self.K[0, 0]
+
+    def shifted(self, offset):
+        """The camera of a frame whose content moved by ``offset`` pixels from the first frame's.
+
+        ``offset`` is a point's position in this frame minus its position in
+        the first frame (what :class:`FrameRegistrar` measures). Only the
+        uncalibrated models can be shifted.
+        """
+        if self.model not in UNCALIBRATED:
+            raise VideoSpritesError("camera: a calibrated camera is fixed to the floor; it cannot follow a "
+                                    "camera that moves")
+        return Camera(self.image_size, metres_per_pixel=self.metres_per_pixel, model=self.model,
+                      origin=self.origin + np.asarray(offset, float).reshape(2))
 
     # -- serialisation ----------------------------------------------------
     def to_json(self):
         """Plain dict in the camera JSON format."""
         out = {"format": CAMERA_FORMAT, "version": 1, "model": self.model, "image_size": list(self.image_size)}
-        if self.model == "topdown":
+        if self.model in UNCALIBRATED:
             out["metres_per_pixel"] = self.metres_per_pixel
+            if self.model == "side" or not np.allclose(self.origin, np.array(self.image_size, float) / 2):
+                out["origin"] = [float(v) for v in self.origin]
         else:
             out.update(K=self.K.tolist(), dist=self.dist.tolist(), R=self.R.tolist(), t=self.t.tolist())
         return out
@@ -179,8 +232,8 @@ class Camera:
             if d.get("version") != 1:
                 raise ValueError(f"version {d.get('version')} is not supported")
             size = d["image_size"]
-            if d.get("model", "pinhole") == "topdown":
-                return cls(size, metres_per_pixel=d["metres_per_pixel"])
+            if d.get("model", "pinhole") in UNCALIBRATED:
+                return cls(size, metres_per_pixel=d["metres_per_pixel"], model=d["model"], origin=d.get("origin"))
             cam = cls(size, K=d["K"], dist=d.get("dist"), R=d["R"], t=d["t"])
         except VideoSpritesError:
             raise
@@ -205,3 +258,196 @@ def load_camera(path):
     if not isinstance(d, dict):
         raise VideoSpritesError(f"{path}: camera file does not parse: not a JSON object")
     return Camera.from_json(d, source=str(path))
+
+
+_EDGE = 18  # pixels: three times the high-pass filter's sigma
+
+
+class FrameRegistrar:
+    """Follow a camera that moves by registering every frame to the background.
+
+    The camera is taken to translate in the image (a pan, a tilt, a crop that
+    follows the subject). Each frame is compared with a key frame: the
+    subjects are masked out, the rest is high-passed (the background's
+    texture) and ``cv2.phaseCorrelate`` gives the shift, which
+    ``cv2.findTransformECC`` (translation, with the subjects masked) refines
+    to a fraction of a pixel. When the shift from the key frame grows past a
+    quarter of the picture, or the match with it weakens (correlation below
+    0.5), the current frame becomes the key frame, so errors add up once per
+    key frame, not once per frame.
+
+    Parameters
+    ----------
+    source : str
+        Names the footage in errors.
+    downscale : int
+        Frames are registered at this fraction of their size (offsets are
+        returned in full-size pixels).
+    min_correlation : float
+        Lowest ECC correlation coefficient (after alignment, on the
+        background's texture) accepted as a registration. Measured: 0.24 to
+        0.6 on the fly clip's faint mesh floor, at most 0.14 on a flat
+        screen with sensor noise (where ECC usually does not converge at all).
+
+    Attributes
+    ----------
+    offsets : dict
+        Frame index -> offset (a background point's position in that frame
+        minus its position in the first frame registered), full-size pixels.
+    correlations : list of float
+        ECC correlation of each registration (the first frame has none).
+    """
+
+    def __init__(self, source="footage", downscale=1, min_correlation=0.2):
+        if int(downscale) < 1:
+            raise VideoSpritesError("registration: downscale must be at least 1")
+        if not 0.0 < min_correlation < 1.0:
+            raise VideoSpritesError("registration: min_correlation must be between 0 and 1")
+        self.source = str(source)
+        self.downscale = int(downscale)
+        self.min_correlation = float(min_correlation)
+        self.offsets = {}
+        self.correlations = []
+        self.key_frames = 0
+        self._key = None  # (texture, valid mask, offset of the key frame, small)
+        self._last = None  # offset of the previous frame relative to the key frame (small px)
+        self._prev = None  # (texture, valid mask, offset) of the previous frame
+        self._velocity = None  # the last frame's step (small px)
+        self._window = None
+
+    def _texture(self, frame, subject_mask):
+        bgr = frame[..., :3]
+        grey = cv2.cvtColor(np.ascontiguousarray(bgr), cv2.COLOR_BGR2GRAY)
+        h, w = grey.shape
+        s = self.downscale
+        small = cv2.resize(grey, (max(w // s, 8), max(h // s, 8)), interpolation=cv2.INTER_AREA).astype(np.float32)
+        hp = small - cv2.GaussianBlur(small, (0, 0), 6.0)
+        hp = cv2.GaussianBlur(hp, (0, 0), 1.2)
+        valid = np.ones(small.shape, np.uint8)
+        # near the edges the filters see a reflected picture, which does not move with the
+        # background: it would pull every shift toward zero
+        b = min(_EDGE, small.shape[0] // 4, small.shape[1] // 4)
+        for band in (np.s_[:b], np.s_[-b:]):
+            hp[band] = 0.0
+            hp[:, band] = 0.0
+            valid[band] = 0
+            valid[:, band] = 0
+        if subject_mask is not None and np.any(subject_mask):
+            m = cv2.resize(np.asarray(subject_mask, np.uint8) * 255, (small.shape[1], small.shape[0]),
+                           interpolation=cv2.INTER_AREA) > 0
+            m = cv2.dilate(m.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+            valid[m] = 0
+            hp[m] = 0.0
+        return hp, valid
+
+    def update(self, frame, index, subject_mask=None):
+        """Register one frame; returns its offset ``(dx, dy)`` in full-size pixels.
+
+        Parameters
+        ----------
+        frame : ndarray (H, W, 3 or 4) uint8
+            BGR(A) frame, in clip order.
+        index : int
+            Its frame number (named in errors).
+        subject_mask : ndarray (H, W) bool, optional
+            Pixels of the subjects (and anything else that moves on its own),
+            left out of the registration.
+
+        Raises
+        ------
+        VideoSpritesError
+            When the background has too little texture for the frame to be
+            registered (naming the footage and the frame).
+        """
+        hp, valid = self._texture(frame, subject_mask)
+        if self._key is None:
+            self._key = (hp, valid, np.zeros(2))
+            self._prev = self._key
+            self._last = np.zeros(2)
+            self._window = cv2.createHanningWindow((hp.shape[1], hp.shape[0]), cv2.CV_32F)
+            self.key_frames = 1
+            self.offsets[int(index)] = np.zeros(2)
+            return np.zeros(2)
+        key_hp, key_valid, key_off = self._key
+        rel, rho = self._register(key_hp, hp, valid, self._last, self._velocity)
+        if rho < self.min_correlation and self._prev is not None and self._prev[2] is not key_off:
+            # the key frame no longer matches: register to the previous frame, which becomes the key
+            prev_hp, _, prev_off = self._prev
+            step, rho2 = self._register(prev_hp, hp, valid, np.zeros(2), self._velocity)
+            if rho2 > rho:
+                key_off = prev_off
+                rel, rho = step, rho2
+                self._key = self._prev
+                self.key_frames += 1
+        if rho < self.min_correlation:
+            raise VideoSpritesError(
+                f"{self.source}: frame {index}: the camera moves but the background has too little texture "
+                f"to follow it (correlation {rho:.2f} after alignment, {self.min_correlation:.2f} needed); "
+                "the camera's motion cannot be told from the subject's, so nothing was written. Film "
+                "against a textured background (or with tracking marks), keep the camera still, or pass "
+                "--register off to keep positions in the picture's frame", path=self.source)
+        self.correlations.append(float(rho))
+        self._last = rel
+        off = key_off + rel * self.downscale
+        self._velocity = (off - self._prev[2]) / self.downscale
+        self.offsets[int(index)] = off
+        self._prev = (hp, valid, off)
+        if rho < 0.5 or np.max(np.abs(rel) / np.array(hp.shape[::-1], float)) > 0.25:
+            self._key = (hp, valid, off)
+            self._last = np.zeros(2)
+            self.key_frames += 1
+        return off.copy()
+
+    def pair_shift(self, frame_a, frame_b, mask_a=None, mask_b=None):
+        """Registered shift from ``frame_a`` to ``frame_b`` and how much better it explains ``frame_b``.
+
+        Returns ``(shift, ratio)``: ``shift`` in full-size pixels (None when
+        the pair cannot be registered), ``ratio`` the mean absolute texture
+        difference after shifting over that without shifting (below 1 when
+        the background really moved; about 1 or more for a still camera,
+        whatever the registration said). Does not change the registrar.
+        """
+        a, va = self._texture(frame_a, mask_a)
+        b, vb = self._texture(frame_b, mask_b)
+        self._window = self._window if self._window is not None and self._window.shape == a.shape else \
+            cv2.createHanningWindow((a.shape[1], a.shape[0]), cv2.CV_32F)
+        rel, rho = self._register(a, b, vb, np.zeros(2))
+        if rho < self.min_correlation:
+            return None, 1.0
+        both = (va > 0) & (vb > 0)
+        moved = cv2.warpAffine(a, np.float32([[1, 0, rel[0]], [0, 1, rel[1]]]), (a.shape[1], a.shape[0]))
+        inside = cv2.warpAffine(np.ones_like(a), np.float32([[1, 0, rel[0]], [0, 1, rel[1]]]),
+                                (a.shape[1], a.shape[0])) > 0.99
+        keep = both & inside
+        if keep.sum() < 100:
+            return None, 1.0
+        r0 = float(np.mean(np.abs(b - a)[keep]))
+        r1 = float(np.mean(np.abs(b - moved)[keep]))
+        return rel * self.downscale, r1 / max(r0, 1e-9)
+
+    def _register(self, key_hp, hp, valid, last, velocity=None):
+        """Shift of ``hp``'s content relative to ``key_hp`` (small pixels) and its ECC correlation.
+
+        ECC starts from the phase correlation's shift, the previous frame's
+        and that one moved on by the last frame's step. A texture that
+        repeats (a mesh floor) can match about as well one period away: of
+        the results within 0.05 of the best correlation, the one nearest the
+        predicted shift is taken (a camera does not jump a period in a frame).
+        """
+        (dx, dy), _ = cv2.phaseCorrelate(key_hp, hp, self._window)
+        pred = last + (velocity if velocity is not None else 0.0)
+        guesses = [np.array([dx, dy]), last.copy(), pred]
+        found = []
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 60, 1e-4)
+        for g in guesses:
+            warp = np.array([[1, 0, g[0]], [0, 1, g[1]]], np.float32)
+            try:
+                rho, warp = cv2.findTransformECC(key_hp, hp, warp, cv2.MOTION_TRANSLATION, crit, valid, 3)
+            except cv2.error:
+                continue
+            found.append((np.array([warp[0, 2], warp[1, 2]], float), float(rho)))
+        if not found:
+            return last.copy(), -1.0
+        top = max(r for _, r in found)
+        near = [f for f in found if f[1] >= top - 0.05]
+        return min(near, key=lambda f: np.hypot(*(f[0] - pred)))

@@ -26,7 +26,9 @@ from .errors import VideoSpritesError
 from .motion import held_index, padded_mask, positions, step_frames
 from .spec import CollisionSpec, FrameSpec, LengthSpec, LocationSpec, PathSpec, SpeedSpec
 
-__all__ = ["Batch", "World", "ActorModel", "CostModel", "polyline_distance", "wrap_angle"]
+__all__ = ["Batch", "World", "ActorModel", "CostModel", "polyline_distance", "wrap_angle", "JUMP_SPACING_S",
+           "jump_spacing", "jump_stats", "typical_jump_cost", "FOOTAGE_WINDOW_S", "footage_motion",
+           "path_tightest_turn"]
 
 _STILL = 1e-4  # metres per frame below which a sprite has no direction of motion (3 mm/s at 30 fps)
 _TRACK_AHEAD = 16  # steps past the latest row's last segment change searched first for the next one
@@ -231,10 +233,19 @@ class _Term:
 
 
 class SmoothnessTerm(_Term):
-    """Eq. 2 times the actor's ``smoothness`` weight.
+    """Eq. 2 times the actor's ``smoothness`` weight, plus the cost of visible jumps.
 
     Edge ``t -> t+1`` belongs to the frame of step ``t + 1`` for a fixed start
     and of step ``t`` for a fixed end, so that it falls on the changed side.
+
+    Each transition is cheap on its own, but jumps in quick succession flicker
+    and a moving sprite shown twice is a frozen picture that slides. So two
+    non-natural transitions ``g`` frames apart (``g <= K``, ``K`` =
+    :data:`JUMP_SPACING_S` seconds of frames) cost ``cascade * (K + 1 - g) / K``
+    more (charged to the later one for a fixed start, to the earlier for a
+    fixed end: the changed side), and a repeat ``i -> i`` of a moving sprite
+    costs ``cascade``, where ``cascade`` is the library's median non-natural
+    transition cost: a jump in a cascade costs about twice a lone one.
     """
 
     kind = "smoothness"
@@ -243,6 +254,70 @@ class SmoothnessTerm(_Term):
         self.actors = (a,)
         self.model = model
         self.strength = model.spec.smoothness
+        self.horizon = jump_spacing(model.fps)
+        self.cascade = typical_jump_cost(model.graph, model.library.successor)
+        self.succ = np.append(np.asarray(model.library.successor, np.int64), -2)
+        self.moving = np.append(np.linalg.norm(model.displacement, axis=1) >= _STILL, False)
+
+    def _context(self, batch, world):
+        """Up to ``K + 1`` steps of the current sequence next to a part batch: (head, tail)."""
+        if not batch.is_part or world is None or world.seqs[self.actors[0]] is None:
+            return None, None
+        cur = world.seqs[self.actors[0]]
+        k = self.horizon + 1
+        if batch.fixed == "start":
+            return cur[max(batch.shared - k, 0):batch.shared], None
+        n = len(cur)
+        return None, cur[n - batch.shared:n - batch.shared + k]
+
+    def jump_costs(self, batch, world=None):
+        """Per step of ``batch``, the cost of its jumps being close to others and of moving repeats.
+
+        Returns an array (C, W): edge costs placed as :meth:`frame_costs` places them.
+        """
+        c, w = batch.size, batch.width
+        out = np.zeros((c, w))
+        if self.cascade <= 0:
+            return out
+        head, tail = self._context(batch, world)
+        # The rows with the current sequence's steps next to them: the head before (fixed
+        # start) or the tail after each row's end (fixed end).
+        seqs = np.where(batch.mask, batch.seqs, -1)
+        pre = 0
+        if head is not None and len(head):
+            pre = len(head)
+            seqs = np.concatenate([np.broadcast_to(head, (c, pre)), seqs], axis=1)
+        if tail is not None and len(tail):
+            seqs, _ = _append_rows(seqs, batch.lengths, tail)
+        if seqs.shape[1] < 2:
+            return out
+        e_from, e_to = seqs[:, :-1], seqs[:, 1:]
+        valid = (e_from >= 0) & (e_to >= 0)
+        jump = valid & (self.succ[e_from] != e_to)
+        idx = np.arange(jump.shape[1])
+        k = self.horizon
+        if batch.fixed == "start":
+            # Gap to the previous jump, charged to the later jump.
+            prev = np.maximum.accumulate(np.where(jump, idx, -_FAR), axis=1)
+            prev = np.concatenate([np.full((c, 1), -_FAR), prev[:, :-1]], axis=1)
+            gap = idx[None, :] - prev
+        else:
+            # Gap to the next jump, charged to the earlier jump.
+            nxt = np.minimum.accumulate(np.where(jump, idx, _FAR)[:, ::-1], axis=1)[:, ::-1]
+            nxt = np.concatenate([nxt[:, 1:], np.full((c, 1), _FAR)], axis=1)
+            gap = nxt - idx[None, :]
+        near = np.clip((k + 1 - gap) / k, 0.0, None)
+        edge = np.where(jump, near, 0.0)
+        edge += valid & (e_from == e_to) & self.moving[e_from]
+        edge *= self.cascade
+        # Edge e (steps e -> e + 1 of the extended rows) belongs to step e + 1 (fixed start)
+        # or e (fixed end); the context's own steps are not this batch's.
+        if batch.fixed == "start":
+            out[:, max(1 - pre, 0):] = edge[:, max(pre - 1, 0):pre - 1 + w]
+        else:
+            n = min(w, edge.shape[1])
+            out[:, :n] = np.where(batch.mask[:, :n], edge[:, :n], 0.0)
+        return out
 
     def frame_costs(self, a, batch, world, cache=None):
         s = batch.seqs
@@ -263,18 +338,165 @@ class SmoothnessTerm(_Term):
             last = np.maximum(batch.lengths - 1, 0)
             rows = np.arange(c)
             out[rows, last] += g.pair_costs(s[rows, last], np.full(c, batch.next_sprite))
+        out += self.jump_costs(batch, world)
         return batch.frames, self.strength * out
 
     def report(self, world):
         seq = world.seqs[self.actors[0]]
         c = self.model.graph.pair_costs(seq[:-1], seq[1:])
-        succ = np.asarray(self.model.library.successor)
-        jumps = int(np.sum(succ[seq[:-1]] != seq[1:]))
-        total = float(self.strength * c.sum())
+        smooth = float(self.strength * c.sum())
+        cascade = float(self.strength * self.jump_costs(Batch.single(self.model, seq)).sum())
         missing = int(np.sum(~np.isfinite(c)))
-        return {"cost": total, "terms": {"smoothness": total},
-                "measures": {"transitions": jumps, "missing_transitions": missing},
+        stats = jump_stats(self.model, seq)
+        measures = {"transitions": stats["jumps"], "missing_transitions": missing}
+        measures.update({k: v for k, v in stats.items() if k != "jumps"})
+        return {"cost": smooth + cascade, "terms": {"smoothness": smooth, "cascade": cascade},
+                "measures": measures,
                 "unmet": missing > 0, "reason": f"{missing} transitions do not exist" if missing else ""}
+
+
+#: jumps closer than this (seconds) are charged as a cascade (see :class:`SmoothnessTerm`)
+JUMP_SPACING_S = 1.0 / 6.0
+
+
+def jump_spacing(fps):
+    """``K``: frames within which a second jump counts as part of a cascade (at least 2)."""
+    return max(2, int(round(JUMP_SPACING_S * fps)))
+
+
+def typical_jump_cost(graph, successor):
+    """Median cost of a library's non-natural transitions (0 if it has none)."""
+    cached = getattr(graph, "_typical_jump", None)
+    if cached is not None:
+        return cached
+    csr = graph.csr
+    rows = np.repeat(np.arange(csr.shape[0]), np.diff(csr.indptr))
+    jumps = csr.data[np.asarray(successor, np.int64)[rows] != csr.indices]
+    value = float(np.median(jumps)) if jumps.size else 0.0
+    graph._typical_jump = value
+    return value
+
+
+def jump_stats(model, seq):
+    """How often and how visibly a sequence jumps.
+
+    Parameters
+    ----------
+    model : ActorModel
+    seq : ndarray of int
+        The actor's sprites.
+
+    Returns
+    -------
+    dict
+        ``jumps`` (non-natural transitions), ``jumps_per_second``,
+        ``close_jumps`` (jumps within ``K`` frames of the previous one, see
+        :class:`SmoothnessTerm`), ``shortest_gap`` (fewest frames between two
+        jumps, null with fewer than two), ``repeats`` (``i -> i``),
+        ``moving_repeats`` (repeats of a moving sprite: a frozen picture that
+        slides), ``mean_cost`` (of all transitions used; natural successors
+        cost 0), ``mean_jump_cost`` (of the jumps), ``typical_jump_cost``
+        (median of the library's non-natural transitions), ``natural_fraction``.
+    """
+    seq = np.asarray(seq, np.int64)
+    succ = np.asarray(model.library.successor, np.int64)
+    a, b = seq[:-1], seq[1:]
+    jump = succ[a] != b
+    at = np.nonzero(jump)[0]
+    gaps = np.diff(at)
+    c = model.graph.pair_costs(a, b) if len(a) else np.zeros(0)
+    c = np.where(np.isfinite(c), c, np.nan)
+    moving = np.linalg.norm(model.displacement[a], axis=1) >= _STILL if len(a) else np.zeros(0, bool)
+    seconds = len(seq) / model.fps
+    return {"jumps": int(jump.sum()), "jumps_per_second": float(jump.sum() / seconds) if seconds else 0.0,
+            "close_jumps": int(np.sum(gaps <= jump_spacing(model.fps))),
+            "shortest_gap": int(gaps.min()) if gaps.size else None,
+            "repeats": int(np.sum(a == b)), "moving_repeats": int(np.sum((a == b) & moving)),
+            "mean_cost": float(np.nanmean(c)) if c.size and np.isfinite(c).any() else 0.0,
+            "mean_jump_cost": float(np.nanmean(c[jump])) if jump.any() and np.isfinite(c[jump]).any() else 0.0,
+            "typical_jump_cost": typical_jump_cost(model.graph, succ),
+            "natural_fraction": float(1.0 - jump.mean()) if len(a) else 1.0}
+
+
+#: seconds of natural run over which the footage's speed and turns are measured
+FOOTAGE_WINDOW_S = 0.5
+
+
+def footage_motion(model):
+    """What the footage's natural runs can do: their fastest speed and tightest turn.
+
+    Over every window of :data:`FOOTAGE_WINDOW_S` seconds of a natural run
+    (mirrors included): ``fast_speed``, the 95th percentile of the mean
+    speed (m/s), and ``tight_radius``, the 5th percentile of the turning
+    radius (arc length over the change of direction, m) of the windows that
+    move at least half the median speed. Cached on the model.
+
+    Parameters
+    ----------
+    model : ActorModel
+
+    Returns
+    -------
+    dict
+    """
+    cached = getattr(model, "_footage_motion", None)
+    if cached is not None:
+        return cached
+    succ = np.asarray(model.library.successor, np.int64)
+    d = model.displacement
+    w = max(2, int(round(FOOTAGE_WINDOW_S * model.fps)))
+    cur = np.arange(len(d))
+    ok = np.ones(len(d), bool)
+    chain = [cur]
+    for _ in range(w - 1):
+        nxt = succ[cur]
+        ok &= nxt >= 0
+        cur = np.where(nxt >= 0, nxt, cur)
+        chain.append(cur)
+    idx = np.stack(chain, 1)[ok]
+    out = {"fast_speed": 0.0, "tight_radius": float("inf")}
+    if len(idx):
+        steps = d[idx]                                     # (K, w, 2)
+        arc = np.linalg.norm(steps, axis=-1).sum(axis=1)
+        speed = arc / w * model.fps
+        half = w // 2
+        h1 = steps[:, :half].sum(axis=1)
+        h2 = steps[:, half:].sum(axis=1)
+        turn = np.abs(wrap_angle(np.arctan2(h2[:, 1], h2[:, 0]) - np.arctan2(h1[:, 1], h1[:, 0])))
+        moving = speed >= 0.5 * np.median(speed)
+        radius = arc / np.maximum(2 * turn, 1e-9)          # two halves: the turn between their mean directions
+        out["fast_speed"] = float(np.quantile(speed, 0.95))
+        if moving.any():
+            out["tight_radius"] = float(np.quantile(radius[moving], 0.05))
+    model._footage_motion = out
+    return out
+
+
+def path_tightest_turn(points):
+    """Smallest turning radius of a polyline: at each inner vertex, the mean of its two
+    segments' lengths over the turn angle (``inf`` for a straight line)."""
+    pts = np.asarray(points, np.float64)
+    d = np.diff(pts, axis=0)
+    if len(d) < 2:
+        return float("inf")
+    ln = np.linalg.norm(d, axis=1)
+    ang = np.abs(wrap_angle(np.diff(np.arctan2(d[:, 1], d[:, 0]))))
+    turning = ang > 1e-9
+    if not turning.any():
+        return float("inf")
+    return float(np.min(0.5 * (ln[:-1] + ln[1:])[turning] / ang[turning]))
+
+
+def _append_rows(seqs, lengths, tail):
+    """Rows (C, W) padded with -1, each continued by ``tail`` right after its own length."""
+    c, w = seqs.shape
+    t = len(tail)
+    out = np.full((c, w + t), -1, np.int64)
+    out[:, :w] = np.where(np.arange(w)[None, :] < lengths[:, None], seqs[:, :w], -1)
+    rows = np.repeat(np.arange(c), t)
+    cols = (lengths[:, None] + np.arange(t)[None, :]).ravel()
+    out[rows, cols] = np.tile(tail, c)
+    return out, lengths + t
 
 
 def _rows_at(batch, frames):
@@ -537,15 +759,37 @@ class PathTerm(_Term):
         d = polyline_distance(p, s.points) if len(p) else np.zeros(0)
         mean = float(d.mean()) if d.size else 0.0
         rem = float(remaining[0])
+        m = world.models[self.actors[0]]
+        motion = footage_motion(m)
+        tight = path_tightest_turn(s.points)
+        # Frames the window allows: to its end, or to the longest the actor may grow.
+        allowed = m.spec.max_length if s.window is None else min(s.window[1] - s.window[0], m.spec.max_length)
+        need = self.total / motion["fast_speed"] if motion["fast_speed"] > 0 else float("inf")
         reasons = []
         if rem > s.tolerance:
-            reasons.append(f"path not fully walked ({rem:.3g} m of {self.total:.3g} m left)")
+            walked = self.total - rem
+            seg = int(np.clip(np.searchsorted(np.cumsum(self.len), walked, side="right"), 0, len(self.len) - 1))
+            at = self.a[seg] + self.u[seg] * (walked - (self.total - self.after[seg] - self.len[seg]))
+            why = [f"path not fully walked ({rem:.3g} m of {self.total:.3g} m left, from {walked:.3g} m on, "
+                   f"near ({at[0]:.3g}, {at[1]:.3g}), segment {seg + 1} of {len(self.len)})"]
+            if tight < motion["tight_radius"]:
+                why.append(f"tightest turn in the footage: {motion['tight_radius']:.2g} m radius "
+                           f"(the path turns at {tight:.2g} m)")
+            if need * m.fps > allowed:
+                why.append(f"too slow for the length allowed: needs {need:.3g} s at the footage's fastest run "
+                           f"({motion['fast_speed']:.3g} m/s), {allowed / m.fps:.3g} s allowed")
+            elif b.lengths[0] < allowed and not b.partial:
+                why.append(f"the sequence stopped at {int(b.lengths[0])} of {allowed} frames: the footage's runs "
+                           "and transitions do not follow the path on from there")
+            reasons.append("; ".join(why))
         if mean > s.tolerance:
             reasons.append(f"mean distance to the path {mean:.3g} m exceeds the tolerance {s.tolerance:g} m")
         return {"cost": float(ca + cd + cr),
                 "terms": {"angle": float(ca), "distance": float(cd), "remaining": float(cr)},
                 "measures": {"mean_distance": mean, "max_distance": float(d.max()) if d.size else 0.0,
-                             "remaining": rem, "path_length": self.total},
+                             "remaining": rem, "path_length": self.total, "path_tightest_turn": tight,
+                             "footage_tightest_turn": motion["tight_radius"],
+                             "footage_fastest_run": motion["fast_speed"], "needed_s": need},
                 "unmet": bool(reasons), "reason": "; ".join(reasons)}
 
 

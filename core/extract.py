@@ -7,6 +7,14 @@ The second keys every frame, finds the subject(s), drops unusable frames
 another subject, not moving), corrects perspective and streams each sprite to
 disk. Peak memory depends on the frame size and the sample count, never on
 the clip's length.
+
+Without a calibrated camera the first pass also picks the uncalibrated model
+(top-down or a level side view) and its scale (a known length, the subject's
+height, or an assumed 1 mm per pixel), and finds out whether the camera moves
+(registered neighbouring frames); a camera that moves has every frame
+registered to the background in the second pass, so that ground positions
+are the subject's, not the camera's. What was assumed is in the summary and
+the manifest (``camera_model``).
 """
 
 import os
@@ -19,7 +27,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .billboard import Raster, billboard_homography, ground_point, warp_to_billboard
-from .camera import Camera, load_camera
+from .camera import UNCALIBRATED, Camera, FrameRegistrar, load_camera
 from .errors import VideoSpritesError
 from .footage import open_footage
 from .keying import apply_key, choose_key, fit_key, frame_background
@@ -60,8 +68,27 @@ class ExtractOptions:
         Width of the key's soft edge relative to the default.
     shadow_min : float
         Darkest background scaling still counted as shadow (difference key).
-    scale : float
-        Metres per pixel of a top-down view without a camera file.
+    scale : float or None
+        Metres per pixel of an uncalibrated view (top-down or side); None:
+        from ``known_length`` or ``subject_height``, else 1 mm per pixel is
+        assumed (and the summary says so).
+    camera_model : {"auto", "topdown", "side"}
+        Uncalibrated model without a camera file; ``auto`` tells a level side
+        view (an upright subject whose feet stay on one row) from a view
+        from above, and says why.
+    known_length : float or None
+        A length in the footage, metres, between the pixels ``between``: sets
+        the scale.
+    between : (float, float, float, float) or None
+        ``x1, y1, x2, y2``: the two ends of ``known_length``, frame pixels.
+    subject_height : float or None
+        The subject's height, metres: sets a side view's scale (from its
+        median height in the sampled frames).
+    register : {"auto", "on", "off"}
+        Register frames to the background (a camera that moves): ``auto``
+        does when the footage shows the camera moving (registered pairs of
+        frames four apart, or a temporal median that does not explain the
+        frames); ``off`` keeps positions in the picture's frame and says so.
     fps : float or None
         Frame rate override (image sequences default to 30).
     start, stop : int or None
@@ -81,7 +108,12 @@ class ExtractOptions:
     samples: int = 40
     softness: float = 1.0
     shadow_min: float = 0.5
-    scale: float = 0.001
+    scale: float = None
+    camera_model: str = "auto"
+    known_length: float = None
+    between: tuple = None
+    subject_height: float = None
+    register: str = "auto"
     fps: float = None
     start: int = 0
     stop: int = None
@@ -98,8 +130,32 @@ class ExtractOptions:
             raise VideoSpritesError("raster height must be between 16 and 2048 pixels")
         if self.samples < 5:
             raise VideoSpritesError("samples must be at least 5")
-        if not self.scale > 0:
+        if self.scale is not None and not (self.scale > 0 and np.isfinite(self.scale)):
             raise VideoSpritesError("scale must be positive")
+        if self.camera_model not in ("auto", "topdown", "side"):
+            raise VideoSpritesError(f"unknown camera model {self.camera_model!r}; choose auto, topdown or side")
+        if self.register not in ("auto", "on", "off"):
+            raise VideoSpritesError(f"register must be auto, on or off (got {self.register!r})")
+        if (self.known_length is None) != (self.between is None):
+            raise VideoSpritesError("a known length needs both the length (metres) and the two pixels it lies "
+                                    "between (--known-length L --between X1,Y1,X2,Y2)")
+        if self.known_length is not None:
+            if not (self.known_length > 0 and np.isfinite(self.known_length)):
+                raise VideoSpritesError("known length must be a positive number of metres")
+            if len(self.between) != 4 or not all(np.isfinite(float(v)) for v in self.between):
+                raise VideoSpritesError("between must be four pixel coordinates X1,Y1,X2,Y2")
+            x1, y1, x2, y2 = (float(v) for v in self.between)
+            if np.hypot(x2 - x1, y2 - y1) < 2.0:
+                raise VideoSpritesError("the known length's two ends must be at least 2 pixels apart")
+        if self.subject_height is not None and not (self.subject_height > 0 and np.isfinite(self.subject_height)):
+            raise VideoSpritesError("subject height must be a positive number of metres")
+        given = [n for n, v in (("--scale", self.scale), ("--known-length", self.known_length),
+                                ("--subject-height", self.subject_height)) if v is not None]
+        if len(given) > 1:
+            raise VideoSpritesError(f"give one scale, not {' and '.join(given)}")
+        if self.subject_height is not None and self.camera_model == "topdown":
+            raise VideoSpritesError("a subject height sets the scale of a side view; seen from above, give "
+                                    "--known-length instead")
         if self.smooth < 0:
             raise VideoSpritesError("smooth must not be negative")
         if self.start < 0 or (self.stop is not None and self.stop <= self.start):
@@ -111,7 +167,13 @@ class ExtractOptions:
 
 @dataclass
 class ExtractResult:
-    """What :func:`extract` did."""
+    """What :func:`extract` did.
+
+    ``camera_model`` names the camera model used, its scale and why (also in
+    the manifest as ``camera_model``); ``offsets`` maps each frame index to
+    the background's registered shift in pixels (a camera that moves; empty
+    otherwise).
+    """
 
     libraries: list
     key: str
@@ -122,10 +184,32 @@ class ExtractResult:
     raster: dict
     seconds: float
     params: dict = field(default_factory=dict)
+    camera_model: dict = field(default_factory=dict)
+    offsets: dict = field(default_factory=dict, repr=False)
+
+    def camera_line(self):
+        """One line naming the camera model used, its scale and why (as the key is named)."""
+        cm = self.camera_model
+        if not cm:
+            return "camera: unknown"
+        text = f"camera: {_LABELS.get(cm['model'], cm['model'])}"
+        if cm.get("metres_per_pixel") is not None:
+            text += f", {cm['metres_per_pixel'] * 1000:.3f} mm/px ({cm['scale_from']})"
+        if cm.get("floor_row") is not None:
+            text += f", floor at row {cm['floor_row']:.0f}"
+        text += f"; {cm['reason']}"
+        reg = cm.get("registered")
+        if reg:
+            text += (f"; registered to the moving background ({reg['motion']}, {reg['frames']} frames, "
+                     f"{reg['key_frames']} key frames, camera moved {reg['extent_px'][0]:.0f} x "
+                     f"{reg['extent_px'][1]:.0f} px)")
+        elif cm.get("moving"):
+            text += "; the camera moves and registration is off: positions follow the camera"
+        return text
 
     def summary(self):
         """Human-readable lines."""
-        lines = [f"key: {self.key} ({self.key_reason})",
+        lines = [f"key: {self.key} ({self.key_reason})", self.camera_line(),
                  f"frames read: {self.frames} in {self.seconds:.1f} s ({self.frames / max(self.seconds, 1e-9):.0f}/s)",
                  f"raster: {self.raster['width']}x{self.raster['height']} px at "
                  f"{self.raster['metres_per_pixel'] * 1000:.2f} mm/px"]
@@ -167,6 +251,9 @@ def _subject_extent(camera, sub):
                 abs(y1 - sub.centroid[1]))
         return 2 * r * mpp, 2 * r * mpp, mpp
     half = max(sub.centroid[0] - x0, x1 - sub.centroid[0])
+    if camera.model == "side":
+        # the billboard stands on the floor row; the subject may be lifted off it (a jump)
+        return (max(camera.origin[1], uv[1]) - y0) * mpp, 2 * half * mpp, mpp
     return (uv[1] - y0) * mpp, 2 * half * mpp, mpp
 
 
@@ -207,6 +294,127 @@ def _fit_raster(camera, samples, model, opts, min_area):
     W = int(np.ceil(width / mpp / 2.0)) * 2
     gr = H // 2 if camera.model == "topdown" else int(round(h_above / mpp))
     return Raster(max(W, 2), max(H, 2), float(mpp), min(gr, H - 1)), areas, most
+
+
+def _camera_motion(clip, model, start, stop, pairs=6, gap=4):
+    """Median background shift (pixels) over ``gap`` frames at a few places in the clip, or None.
+
+    Each pair is registered with the subjects (as the first key sees them)
+    left out; None when no pair could be registered (a background without
+    texture shows no camera motion).
+    """
+    stop = clip.count if stop is None else min(stop, clip.count)
+    if stop - start < 2:
+        return None
+    gap = min(gap, stop - start - 1)
+    firsts = [start + int((j + 0.5) * (stop - start - gap) / pairs) for j in range(pairs)]
+    got = dict(clip.frames_at(firsts + [f + gap for f in firsts]))
+    shifts = []
+    reg = FrameRegistrar(clip.path)
+    for f in firsts:
+        if f not in got or f + gap not in got:
+            continue
+        masks = []
+        for i in (f, f + gap):
+            alpha = apply_key(model, got[i], alpha_only=True)[0] > 0.5
+            masks.append(alpha if alpha.mean() < 0.3 else None)
+        shift, ratio = reg.pair_shift(got[f], got[f + gap], *masks)
+        if shift is None:
+            continue
+        # a shift counts only where it explains the background better than no shift does
+        shifts.append(float(np.hypot(*shift)) if ratio < 0.7 else 0.0)
+    return float(np.median(shifts)) if shifts else None
+
+
+def _silhouettes(samples, model, count, min_area):
+    """``(top, bottom, width)`` rows and width (pixels) of each whole subject in the samples."""
+    out = []
+    for frame in samples:
+        alpha, _, _ = apply_key(model, frame, alpha_only=True)
+        for sub in find_subjects(alpha, count, min_area):
+            if sub.touches_border:
+                continue
+            rows = np.nonzero(sub.mask.any(axis=1))[0]
+            cols = np.nonzero(sub.mask.any(axis=0))[0]
+            out.append((sub.bbox[1] + rows.min(), sub.bbox[1] + rows.max() + 1, cols.max() - cols.min() + 1))
+    return np.asarray(out, float).reshape(-1, 3)
+
+
+#: a silhouette at least this much taller than wide stands upright
+UPRIGHT = 1.3
+
+
+def _choose_view(sil):
+    """``("side" | "topdown", reason)`` from the sampled silhouettes.
+
+    Seen level from the side, a person or animal stands upright in nearly
+    every frame and its feet stay on one row; seen from above, a subject
+    turns in the picture, so it is not upright in most frames, and it moves
+    all over the picture.
+    """
+    if len(sil) < 5:
+        return "topdown", f"only {len(sil)} whole subjects sampled, too few to tell a side view: top-down assumed"
+    h = sil[:, 1] - sil[:, 0]
+    upright = float(np.mean(h >= UPRIGHT * sil[:, 2]))
+    q1, q3 = np.percentile(sil[:, 1], [25, 75])
+    spread = float((q3 - q1) / max(np.median(h), 1.0))
+    if upright >= 0.8 and spread <= 0.1:
+        return "side", (f"the subject stands upright in {upright * 100:.0f}% of sampled frames with its feet on one "
+                        f"row (spread {spread * 100:.0f}% of its height): a level side view")
+    if upright < 0.8:
+        return "topdown", (f"the subject is upright in only {upright * 100:.0f}% of sampled frames: seen from above")
+    return "topdown", (f"the subject's lowest row wanders by {spread * 100:.0f}% of its height: seen from above")
+
+
+def _uncalibrated_camera(opts, samples, model, size, min_area, path, pad):
+    """The uncalibrated camera for the footage and what was assumed (a dict for the manifest)."""
+    sil = _silhouettes(samples, model, opts.subjects, min_area)
+    if opts.camera_model != "auto":
+        view, reason = opts.camera_model, "chosen"
+    elif opts.subject_height is not None:
+        view, reason = "side", "a subject height was given: a level side view"
+    else:
+        view, reason = _choose_view(sil)
+    info = {"model": view, "reason": reason}
+    if opts.known_length is not None:
+        x1, y1, x2, y2 = (float(v) for v in opts.between)
+        w, h = size[0] - 2 * pad, size[1] - 2 * pad
+        for x, y in ((x1, y1), (x2, y2)):
+            if not (0 <= x <= w and 0 <= y <= h):
+                raise VideoSpritesError(f"{path}: the known length's end ({x:g}, {y:g}) lies outside the "
+                                        f"{w}x{h} picture", path=path)
+        px = float(np.hypot(x2 - x1, y2 - y1))
+        mpp = opts.known_length / px
+        info["scale_from"] = f"known length {opts.known_length:g} m over {px:.1f} px"
+    elif opts.subject_height is not None:
+        if not len(sil):
+            raise VideoSpritesError(f"{path}: no whole subject in the sampled frames to measure its height on",
+                                    path=path)
+        px = float(np.median(sil[:, 1] - sil[:, 0]))
+        mpp = opts.subject_height / px
+        info["scale_from"] = (f"subject height {opts.subject_height:g} m over {px:.0f} px "
+                              f"(median of {len(sil)} sampled silhouettes)")
+    elif opts.scale is not None:
+        mpp = float(opts.scale)
+        info["scale_from"] = "given"
+    else:
+        mpp = 0.001
+        info["scale_from"] = ("assumed: 1 mm per pixel; give --known-length or --subject-height "
+                              "(or a calibrated --camera) for true sizes and speeds")
+    info["metres_per_pixel"] = mpp
+    origin = None
+    if view == "side":
+        if not len(sil):
+            raise VideoSpritesError(f"{path}: no whole subject in the sampled frames to find the floor on",
+                                    path=path)
+        floor = float(np.median(sil[:, 1]))
+        origin = (size[0] / 2, floor)
+        info["floor_row"] = floor - pad
+        info["depth"] = "none: motion across the picture only"
+    return Camera(size, metres_per_pixel=mpp, model=view, origin=origin), info
+
+
+_LABELS = {"pinhole": "calibrated", "topdown": "top-down", "side": "side view"}
 
 
 _ALPHA_PAD = 8
@@ -263,6 +471,16 @@ def _union(a, b):
     return (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
 
 
+def _overlap(a, b):
+    """Intersection over the smaller of two boxes ``(x0, y0, x1, y1)``."""
+    w = min(a[2], b[2]) - max(a[0], b[0])
+    h = min(a[3], b[3]) - max(a[1], b[1])
+    if w <= 0 or h <= 0:
+        return 0.0
+    small = min((a[2] - a[0]) * (a[3] - a[1]), (b[2] - b[0]) * (b[3] - b[1]))
+    return w * h / max(small, 1)
+
+
 def _shift(sub, dx, dy, frame_size):
     """A window subject moved to frame coordinates, with its border flag recomputed."""
     x0, y0, x1, y1 = sub.bbox
@@ -286,6 +504,19 @@ def _detect(small_model, frame, count, min_area):
         out.append(Subject((2 * x0, 2 * y0, min(2 * x1, w), min(2 * y1, h)), 4 * s.area,
                            (2 * s.centroid[0] + 0.5, 2 * s.centroid[1] + 0.5), s.touches_border, None))
     return out
+
+
+def _movers(small_model, frame):
+    """Full-size mask of whatever the key sees as not background (at half size), grown by a margin.
+
+    Faint parts (legs, wings, a soft edge) count too: left in, they would be
+    taken for the background's texture and pull the registration along.
+    """
+    h, w = frame.shape[:2]
+    small = cv2.resize(np.ascontiguousarray(frame[..., :3]), (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+    alpha, _, _ = apply_key(small_model, small, alpha_only=True)
+    m = cv2.dilate((alpha > 0.1).astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (11, 11)))
+    return cv2.resize(m, (w, h), interpolation=cv2.INTER_NEAREST) > 0
 
 
 def _refine(model, camera, raster, frame, background, coarse, min_area):
@@ -385,8 +616,9 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     dest : str
         Library folder (with several subjects, ``dest_1``, ``dest_2``, ...).
     camera : core.camera.Camera or str or None
-        Ground-calibrated camera, or a camera JSON path; None means a top-down
-        view at ``options.scale`` metres per pixel.
+        Ground-calibrated camera, or a camera JSON path; None means an
+        uncalibrated view (top-down or side, see ``options.camera_model``) at
+        the scale the options give.
     options : ExtractOptions, optional
     overwrite : bool
         Replace existing libraries (only once the new ones are complete).
@@ -416,6 +648,10 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     clip = open_footage(footage, fps=opts.fps)
     if isinstance(camera, (str, os.PathLike)):
         camera = load_camera(camera)
+    if camera is not None and (opts.camera_model != "auto" or opts.known_length is not None or
+                               opts.subject_height is not None or opts.scale is not None):
+        raise VideoSpritesError("a calibrated camera file sets the model and the scale; leave out "
+                                "--camera-model, --scale, --known-length and --subject-height")
     if camera is not None and tuple(camera.image_size) != tuple(clip.size):
         raise VideoSpritesError(f"camera is for {camera.image_size[0]}x{camera.image_size[1]} images but "
                                 f"{clip.path} is {clip.size[0]}x{clip.size[1]}")
@@ -437,9 +673,30 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
             K = camera.K.copy()
             K[:2, 2] += pad
             camera = Camera((clip.size[0] + 2 * pad, clip.size[1] + 2 * pad), K, camera.dist, camera.R, camera.t)
-    if camera is None:
-        camera = Camera((clip.size[0] + 2 * pad, clip.size[1] + 2 * pad), metres_per_pixel=opts.scale)
     model = fit_key(samples, kind, opts.key_colour, opts.shadow_min, opts.softness)
+    motion = None
+    if kind == "difference" and not pad:
+        # Does the background move? Registered neighbouring frames tell (the temporal median's
+        # coverage alone misses a slow pan).
+        motion = _camera_motion(clip, model, opts.start, opts.stop)
+        if motion is not None and motion > 1.0 and not model.local:
+            model = fit_key(samples, kind, opts.key_colour, opts.shadow_min, opts.softness, moving=True)
+    if camera is None:
+        camera, cam_info = _uncalibrated_camera(opts, samples, model, (clip.size[0] + 2 * pad, clip.size[1] + 2 * pad),
+                                                min_area, clip.path, pad)
+    else:
+        cam_info = {"model": camera.model, "reason": "a camera file was given",
+                    "metres_per_pixel": getattr(camera, "metres_per_pixel", None), "scale_from": "camera file"}
+    moving = bool(model.local)
+    cam_info["moving"] = moving
+    cam_info["background_shift_px_per_4_frames"] = motion
+    registrar = None
+    if opts.register == "on" or (opts.register == "auto" and moving):
+        if camera.model not in UNCALIBRATED:
+            raise VideoSpritesError(f"{clip.path}: the camera moves, but a calibrated camera is fixed to the floor; "
+                                    "extract without --camera (top-down or side view), which registers the "
+                                    "frames to the background, or pass --register off", path=clip.path)
+        registrar = FrameRegistrar(clip.path)
     raster, areas, most = _fit_raster(camera, samples, model, opts, min_area)
     if raster is None:
         raise VideoSpritesError(f"{clip.path}: no subject found (checked {len(samples)} frames spread over "
@@ -454,7 +711,9 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     source = {"path": os.path.abspath(clip.path), "sha256": file_sha256(clip.path) if os.path.exists(clip.path)
               else None, "kind": clip.kind, "frames": clip.count, "size": list(clip.size)}
     params = asdict(opts)
-    params.update(key_chosen=kind, key_reason=reason, key_model=model.describe(), min_area_px=min_area)
+    params.update(key_chosen=kind, key_reason=reason, key_model=model.describe(), min_area_px=min_area,
+                  camera_model_chosen=cam_info["model"], camera_model_reason=cam_info["reason"],
+                  metres_per_pixel=cam_info["metres_per_pixel"])
     tracks = [_Track() for _ in dests]
     dropped = [dict.fromkeys(DROP_REASONS, 0) for _ in dests]
     max_jump = 0.25 * max(clip.size)
@@ -478,11 +737,15 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
             if pad:
                 frame = _pad(frame, pad)
             subs = _detect(small_model, frame, len(dests), min_area)
+            fcam = camera
+            if registrar is not None:
+                fcam = camera.shifted(registrar.update(frame, index, _movers(small_model, frame)))
             if len(dests) > 1 and len(areas) >= 3:
                 # With several subjects, the next-largest blob may be noise.
                 subs = [s for s in subs if s.area >= 0.25 * np.median(areas[-200:])]
             background = frame_background(model, frame) if subs else None
             assigned = _assign(tracks, subs, max_jump) if len(dests) > 1 else [subs[0] if subs else None]
+            taken = []  # subjects already written this frame (by bbox)
             for k, sub in enumerate(assigned):
                 tr, w = tracks[k], writers[k]
                 if sub is None:
@@ -501,15 +764,20 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
                     dropped[k]["border"] += 1
                     continue
                 try:
-                    fine = _refine(model, camera, raster, frame, background, sub, min_area)
+                    fine = _refine(model, fcam, raster, frame, background, sub, min_area)
                     if fine is None:
                         dropped[k]["missing"] += 1
                         continue
                     sub, alpha, shadow, colour, origin, clipped = fine
+                    if any(_overlap(sub.bbox, b) > 0.5 for b in taken):
+                        # two coarse blobs (one subject split in two at half size) refined to the same subject
+                        dropped[k]["merged"] += 1
+                        continue
+                    taken.append(sub.bbox)
                     if sub.touches_border:
                         dropped[k]["border"] += 1
                         continue
-                    made = None if clipped else _sprite(camera, raster, alpha, shadow, colour, origin, sub)
+                    made = None if clipped else _sprite(fcam, raster, alpha, shadow, colour, origin, sub)
                 except VideoSpritesError:
                     made = None
                 if made is None:
@@ -534,12 +802,23 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
         report(progress, 0.98, "mirroring" if opts.mirror else "writing")
         kept = [len(w) for w in writers]
         # The temporal median is the plate only for a still camera; a moving one has none.
-        plate = model.background if model.background is not None and not model.local else None
+        plate = (model.background if model.background is not None and not model.local and registrar is None
+                 else None)
+        if registrar is not None:
+            offs = np.array(list(registrar.offsets.values())).reshape(-1, 2)
+            cam_info["registered"] = {
+                "motion": "translation", "frames": len(registrar.offsets), "key_frames": registrar.key_frames,
+                "extent_px": [float(v) for v in np.ptp(offs, axis=0)],
+                "min_correlation": float(min(registrar.correlations)) if registrar.correlations else None,
+                "positions": "in the first frame's picture, the camera's motion taken out"}
+        else:
+            cam_info["registered"] = None
         for k, w in enumerate(writers):
             right = camera.right_on_ground(w.grounds)
             w.finish(mirror=opts.mirror, camera_right=right, smooth=opts.smooth, background=plate,
                      extra_manifest={"extraction": {"frames_read": frames_read, "kept": kept[k],
-                                                    "dropped": dropped[k]}})
+                                                    "dropped": dropped[k]},
+                                     "camera_model": cam_info})
     except BaseException as exc:
         for w in reversed(entered):
             w.__exit__(type(exc), exc, exc.__traceback__)
@@ -547,4 +826,5 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     _commit(writers, dests, existed)
     report(progress, 1.0, "done")
     return ExtractResult(dests, kind, reason, frames_read, kept, dropped, raster.as_dict(),
-                         time.perf_counter() - t0, params)
+                         time.perf_counter() - t0, params, cam_info,
+                         dict(registrar.offsets) if registrar is not None else {})

@@ -84,6 +84,40 @@ class Footage:
         finally:
             cap.release()
 
+    def frames_at(self, indices):
+        """Yield ``(index, frame)`` for the given frame indices, in increasing order.
+
+        One pass over a video (the frames between are grabbed, not decoded
+        into images); indices past the end are left out.
+        """
+        wanted = sorted({int(i) for i in indices if int(i) >= 0})
+        if not wanted:
+            return
+        if self._files is not None:
+            for i in wanted:
+                if i < len(self._files):
+                    yield i, self._read_image(i)
+            return
+        cap = cv2.VideoCapture(self.path)
+        if not cap.isOpened():
+            raise VideoSpritesError(f"{self.path}: cannot be opened for reading")
+        try:
+            i, k = 0, 0
+            while k < len(wanted):
+                if i < wanted[k]:
+                    if not cap.grab():
+                        break
+                    i += 1
+                    continue
+                ok, frame = cap.read()
+                if not ok:
+                    break
+                yield i, self._check_frame(frame, i)
+                i += 1
+                k += 1
+        finally:
+            cap.release()
+
     def read(self, index):
         """Read one frame by index (slow for video: decodes from the start)."""
         for i, frame in self.frames(start=index):

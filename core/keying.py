@@ -136,7 +136,7 @@ def _median_background(samples):
     return np.median(stack, axis=0).astype(np.float32)
 
 
-def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0):
+def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0, moving=None):
     """Learn a key from sampled frames.
 
     Parameters
@@ -151,6 +151,9 @@ def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0):
         Darkest background scaling explained as shadow (difference key).
     softness : float
         Width of the soft edge relative to the default.
+    moving : bool or None
+        The camera is known to move (True) or to be still (False); None
+        decides from how much of the samples the temporal median explains.
 
     Returns
     -------
@@ -213,8 +216,11 @@ def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0):
     model = KeyModel("difference", (0.0, 0.0), 3.0, 3.0 + 5.0 * softness, background, noise, shadow_min)
     # A subject covers a small part of the frame. If most samples differ from
     # the temporal median over a large area, the camera (or a crop) moves.
-    covered = np.median([np.mean(apply_key(model, s, alpha_only=True)[0] > 0.5) for s in samples[:: max(len(samples) // 10, 1)]])
-    if covered > 0.2:
+    if moving is None:
+        covered = np.median([np.mean(apply_key(model, s, alpha_only=True)[0] > 0.5)
+                             for s in samples[:: max(len(samples) // 10, 1)]])
+        moving = covered > 0.2
+    if moving:
         h, w = samples[0].shape[:2]
         k = int(min(max(min(h, w) // 8, 5), 255)) | 1
         model = KeyModel("difference", (0.0, 0.0), 3.0, 3.0 + 5.0 * softness, None,

@@ -20,8 +20,12 @@ actor's frame constraint when most of the replaced steps lie in its window
 (Section 6.1). After a run of failed tries, a middle move brings siblings:
 pieces of other lengths from the same ``k`` (fixed start) or to the same ``l``
 (fixed end), scored in the same batch (they share the head or the tail, so the
-batch costs little more than one move's), each counted as a try. Several actors are optimized in turns of ``turn`` tries each,
-the others held fixed. The search ends when every actor has failed
+batch costs little more than one move's), each counted as a try. An actor
+shorter than its ``max_length`` also tries, after such failures, growing
+moves: its free end replaced by a longer piece, continued by natural runs or
+found by a short beam search under the real cost (:func:`grow_search`), so
+that a slow animal's sequence grows until its path is walked. Several actors
+are optimized in turns of ``turn`` tries each, the others held fixed. The search ends when every actor has failed
 ``patience`` tries in a row, after ``max_iterations`` tries, or at
 ``time_limit``; only the time limit makes results depend on machine speed.
 """
@@ -31,14 +35,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .beam import beam_search, patience_for
+from .beam import beam_search, extend_beams, patience_for
 from .control_costs import Batch
 from .errors import Cancelled, VideoSpritesError
 from .progress import check_cancel, report
 from .shortest_paths import PathSets
 
 __all__ = ["ApproxPaths", "OptimizeResult", "optimize", "random_sequence", "assemble_rows", "fit_lengths",
-           "candidates", "part_batch", "formation_stages"]
+           "candidates", "part_batch", "formation_stages", "grow_search"]
 
 
 @dataclass
@@ -257,6 +261,16 @@ def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
 # Every this many failed tries in a row add a sibling to a middle move (at most _SIBLINGS moves in all).
 _SIBLING_AFTER = 10
 _SIBLINGS = 16
+# Near a local minimum, an actor shorter than its max_length tries a growing move this often: the
+# free end replaced and the sequence made longer (a slow animal needs more frames for its path).
+_GROW_AFTER = 10
+_GROW_SHARE = 0.2
+# And this often (fixed start only) by a search under the real cost (grow_search), replacing and
+# adding at most _SEARCH_SECONDS of frames each, with beams of _SEARCH_WIDTH: a search costs a
+# batch per step, tens of plain tries.
+_SEARCH_SHARE = 0.02
+_SEARCH_SECONDS = 2.0
+_SEARCH_WIDTH = 16
 
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)
 
@@ -283,14 +297,16 @@ def _move(rng, n, allow_start, allow_end, free="end"):
     return kind, int(max(n - 1 - gap, 0)), n - 1
 
 
-def candidates(model, paths, a, seq, kind, k, l, drop_head=False):
+def candidates(model, paths, a, seq, kind, k, l, drop_head=False, grow=0):
     """Candidate sequences of actor ``a`` for one move, or ``None``.
 
     Returns ``(rows, lengths, head)``: padded rows, their lengths and the
     number of leading steps of ``seq`` left out of them. ``head`` is 0 unless
     ``drop_head`` is set and the move keeps the start of a fixed-start actor
     (a middle or end move, ``k > 0``): the rows then hold steps ``k`` on, which
-    is all that :func:`part_batch` scores.
+    is all that :func:`part_batch` scores. With ``grow`` every row is at
+    least ``len(seq) + grow`` steps long (within ``max_length``), extended at
+    the free end by the cheapest continuation (natural runs first).
     """
     m = model.models[a]
     n = len(seq)
@@ -323,13 +339,63 @@ def candidates(model, paths, a, seq, kind, k, l, drop_head=False):
         fp, fl = ps.forward_paths(seq[k], fv)
         pieces = lead + [(fp, fl)]
     seqs, lengths = assemble_rows(pieces)
-    return _finish(model, paths, a, seqs, lengths, head)
+    return _finish(model, paths, a, seqs, lengths, head, min(n + grow, m.spec.max_length) if grow else None)
 
 
-def _finish(model, paths, a, seqs, lengths, head):
-    """Fit candidate rows to the actor's lengths and drop repeated rows: ``(rows, lengths, head)`` or ``None``."""
+def grow_search(model, a, seq, k, steps, width=8):
+    """A short beam search on from step ``k`` of a fixed-start actor, under the real cost.
+
+    Replaces ``s_k+1..s_n`` by ``steps`` sprites found by extending ``width``
+    partial sequences by every transition out of their last sprite and
+    keeping the cheapest (one per last sprite), each scored on the real cost
+    of the steps played so far plus what is left of its paths: a search along
+    the remaining path, which the context-free ``S*`` paths cannot do when the
+    footage only follows the path with frequent turns.
+
+    Returns ``(rows, lengths, head)`` as :func:`candidates` with ``drop_head``
+    (rows hold steps ``k`` on; ``head == k``), or ``None``.
+    """
+    m = model.models[a]
+    if m.spec.fixed != "start" or k < 1:
+        return None
+    steps = int(min(steps, m.spec.max_length - k - 1))
+    if steps < 1:
+        return None
+    cur = model.world.batches[a]
+    csr = m.graph.csr
+    beams = np.array([[seq[k]]], np.int64)
+    alive = np.diff(csr.indptr)
+    for _ in range(steps):
+        cand = extend_beams(csr, beams, True)
+        if len(cand) == 0:
+            return None
+        b = Batch(m, cand, np.full(len(cand), cand.shape[1], np.int64), anchor=cur.p[0, k],
+                  anchor_frame=cur.frames[0, k], shared=k, prev_sprite=int(seq[k - 1]))
+        b.partial = True
+        order = np.argsort(model.actor_costs(a, b), kind="stable")
+        ends = cand[order, -1]
+        _, first = np.unique(ends, return_index=True)
+        uniq = np.zeros(len(order), bool)
+        uniq[first] = True
+        keep = order[uniq & (alive[ends] > 0)][:width]
+        if keep.size == 0:
+            return None
+        beams = cand[keep]
+    lengths = np.full(len(beams), beams.shape[1], np.int64)
+    if k + beams.shape[1] < m.spec.min_length:
+        return None
+    return beams, lengths, k
+
+
+def _finish(model, paths, a, seqs, lengths, head, at_least=None):
+    """Fit candidate rows to the actor's lengths and drop repeated rows: ``(rows, lengths, head)`` or ``None``.
+
+    ``at_least`` raises the shortest length (a growing move).
+    """
     m = model.models[a]
     lo, hi = m.spec.min_length - head, m.spec.max_length - head
+    if at_least is not None:
+        lo = max(lo, min(int(at_least), m.spec.max_length) - head)
     if lengths.min() < lo or lengths.max() > hi:
         nxt, prv = paths.continuation(a)
         seqs, lengths = fit_lengths(seqs, lengths, lo, hi, m.spec.fixed, nxt, prv)
@@ -545,9 +611,24 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
             seq = seqs[a]
             n = len(seq)
             kind, k, l = _move(rng, n, allow_start, allow_end, free)
+            grow = 0
+            search = False
+            if n < m.spec.max_length and fails[a] >= _GROW_AFTER and (allow_end if free == "end" else allow_start):
+                # Replace a piece of the free end and grow: by the cheapest continuation (natural
+                # runs), or, for a fixed start, by a search under the real cost (grow_search).
+                r = rng.random()
+                search = free == "end" and reuse and r < _SEARCH_SHARE
+                if search or r < _GROW_SHARE:
+                    gap = min(_gap(rng, n), n - 1)
+                    grow = max(1, min(_gap(rng, n), m.spec.max_length - n))
+                    if search:
+                        most = max(1, int(round(_SEARCH_SECONDS * m.fps)))
+                        gap, grow = min(gap, most), min(grow, most)
+                    kind, k, l = (free, n - 1 - gap, n - 1) if free == "end" else (free, 0, gap)
+                    search = search and k > 0
             starts, ends = [k], [l]
             shared = k > 0 if m.spec.fixed == "start" else l > 0
-            if kind == "middle" and reuse and shared:
+            if kind == "middle" and reuse and shared and not grow:
                 # Near a local minimum nearly every try fails, and scoring a batch costs
                 # little more than its first row: after a run of failures, middle pieces
                 # of more lengths are scored together, from the same k (one shared head,
@@ -560,12 +641,14 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
                 else:
                     starts = list(dict.fromkeys(starts + [max(l - max(_gap(rng, n), 1), 0) for _ in range(more)]))
             state["it"] += len(starts) + len(ends) - 1
-            if len(ends) > 1:
+            if search:
+                cand = grow_search(model, a, seq, k, n - 1 - k + grow, _SEARCH_WIDTH)
+            elif len(ends) > 1:
                 cand = _siblings(model, paths, a, seq, k, ends)
             elif len(starts) > 1:
                 cand = _stack([candidates(model, paths, a, seq, "middle", s, l) for s in starts], 0)
             else:
-                cand = candidates(model, paths, a, seq, kind, k, l, drop_head=reuse)
+                cand = candidates(model, paths, a, seq, kind, k, l, drop_head=reuse, grow=grow)
             improved = False
             if cand is not None:
                 full, lengths, head = cand

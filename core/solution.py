@@ -19,7 +19,7 @@ import numpy as np
 
 from .atomic import atomic_write_json
 from .beam import beam_search_all, patience_for
-from .control_costs import CostModel
+from .control_costs import CostModel, jump_stats
 from .errors import Cancelled, VideoSpritesError
 from .optimize import ApproxPaths, formation_stages, optimize, random_sequence
 from .progress import report
@@ -366,6 +366,14 @@ class ActorSolution:
         Velocity ``v_t``, metres per frame.
     mirrored : ndarray of bool, (n,)
         Whether the sprite is a mirrored copy.
+    jumps : dict, optional
+        How often and how visibly the track jumps
+        (:func:`core.control_costs.jump_stats`: ``jumps``, ``jumps_per_second``,
+        ``close_jumps``, ``shortest_gap``, ``repeats``, ``moving_repeats``,
+        ``mean_cost``, ``mean_jump_cost``, ``typical_jump_cost``,
+        ``natural_fraction``); the solution's ``"jumps"`` block. Derived from
+        the sprites and the library, so not compared by ``==``; ``None`` when
+        read from a file without it.
     """
 
     name: str
@@ -376,6 +384,7 @@ class ActorSolution:
     positions: np.ndarray
     velocities: np.ndarray
     mirrored: np.ndarray
+    jumps: dict = None
 
     @property
     def first_frame(self):
@@ -399,8 +408,11 @@ class ActorSolution:
         frames = [{"frame": f, "sprite": s, "position": p, "velocity": v, "mirrored": m}
                   for f, s, p, v, m in zip(self.frames.tolist(), self.sprites.tolist(), self.positions.tolist(),
                                            self.velocities.tolist(), self.mirrored.tolist())]
-        return {"name": self.name, "library": self.library, "library_index": self.library_index,
-                "first_frame": self.first_frame, "length": self.length, "frames": frames}
+        out = {"name": self.name, "library": self.library, "library_index": self.library_index,
+               "first_frame": self.first_frame, "length": self.length, "frames": frames}
+        if self.jumps is not None:
+            out["jumps"] = _jsonable(self.jumps)
+        return out
 
 
 def _tracks(model, batches, library_paths=None):
@@ -411,7 +423,7 @@ def _tracks(model, batches, library_paths=None):
         lib = library_paths[m.spec.library] if library_paths else m.library.path
         tracks.append(ActorSolution(m.spec.name, lib, int(m.spec.library), np.array(b.frames[0, :n], np.int64), seq,
                                     np.array(b.p[0, :n], np.float64), np.array(b.v[0, :n], np.float64),
-                                    np.asarray(m.library.mirrored)[seq].astype(bool)))
+                                    np.asarray(m.library.mirrored)[seq].astype(bool), jump_stats(m, seq)))
     return tracks
 
 
@@ -610,8 +622,14 @@ def _parse_solution(d, source):
         if gaps.size:
             bad.fail(f"steps {int(gaps[0])} and {int(gaps[0]) + 1} are at frames {int(fr[gaps[0]])} and "
                      f"{int(fr[gaps[0] + 1])}: frames must be consecutive")
+        jumps = bad.get(a, "jumps", (dict,), "an object", None, required=False)
+        if jumps is not None:
+            for key, v in jumps.items():
+                if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                    bad.fail(f"'jumps' entry {key!r} must be a number or null, got {v!r}")
         actors.append(ActorSolution(name, lib, li, fr, sprites, np.asarray(cols["position"], np.float64),
-                                    np.asarray(cols["velocity"], np.float64), np.asarray(cols["mirrored"], bool)))
+                                    np.asarray(cols["velocity"], np.float64), np.asarray(cols["mirrored"], bool),
+                                    jumps))
     costs = top.get(d, "costs", (list,), "a list", [], required=False)
     for k, c in enumerate(costs):
         if not isinstance(c, dict) or not isinstance(c.get("type"), str) or "cost" not in c:

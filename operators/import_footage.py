@@ -10,7 +10,7 @@ leaves nothing behind.
 import os
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
 from ..core.errors import VideoSpritesError
 from ..core.extract import ExtractOptions, extract, library_paths
@@ -89,9 +89,29 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
     mirror: BoolProperty(name="Mirror", default=True,
                          description="Add a mirrored copy of every sprite (doubles the data)")
     camera_file: StringProperty(name="Camera", subtype="FILE_PATH",
-                                description="Ground-calibrated CAMERA.json; empty means a top-down view")
-    scale: FloatProperty(name="Scale", default=0.001, min=1e-6, soft_max=0.1, precision=4, unit="LENGTH",
-                         description="Metres per pixel of a top-down view without a camera file")
+                                description="Ground-calibrated CAMERA.json; empty means an uncalibrated view "
+                                            "(Camera Model)")
+    camera_model: EnumProperty(name="Camera Model", default="auto", items=(
+        ("auto", "Auto", "Without a camera file: tell a level side view from a view from above by the footage"),
+        ("topdown", "Top-Down", "Seen from straight above: the ground position is the centroid"),
+        ("side", "Side View", "A level camera from the side: ground from the lowest point, motion across "
+                              "the picture only"),
+    ))
+    scale: FloatProperty(name="Scale", default=0.0, min=0.0, soft_max=0.1, precision=4, unit="LENGTH",
+                         description="Metres per pixel without a camera file (0: from Known Length or "
+                                     "Subject Height, else 1 mm per pixel is assumed)")
+    known_length: FloatProperty(name="Known Length", default=0.0, min=0.0, unit="LENGTH",
+                                description="A length in the footage (an arena's diameter) that sets the scale "
+                                            "(0: none); it lies between the pixels of Between")
+    between: FloatVectorProperty(name="Between", size=4, default=(0.0, 0.0, 0.0, 0.0),
+                                 description="X1, Y1, X2, Y2: the pixels the known length lies between")
+    subject_height: FloatProperty(name="Subject Height", default=0.0, min=0.0, unit="LENGTH",
+                                  description="The subject's height, setting a side view's scale (0: none)")
+    register: EnumProperty(name="Register", default="auto", items=(
+        ("auto", "Auto", "Register frames to the background when the footage shows the camera moving"),
+        ("on", "On", "The camera moves: register every frame to the background"),
+        ("off", "Off", "Keep positions in the picture's frame"),
+    ))
     subjects: IntProperty(name="Subjects", default=1, min=1, max=16,
                           description="Track this many subjects, each into its own library")
     min_motion: FloatProperty(name="Min Motion", default=0.0, min=0.0, unit="VELOCITY",
@@ -107,8 +127,9 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
-        for name in ("image_sequence", "key", "mirror", "camera_file", "scale", "subjects", "min_motion",
-                     "library_dir", "overwrite"):
+        for name in ("image_sequence", "key", "mirror", "camera_file", "camera_model", "scale", "known_length",
+                     "between", "subject_height", "register", "subjects", "min_motion", "library_dir",
+                     "overwrite"):
             layout.prop(self, name)
 
     def invoke(self, context, event):
@@ -141,8 +162,15 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
         stem = os.path.splitext(os.path.basename(os.path.normpath(footage)))[0]
         dest = os.path.join(folder, stem + ".sprites")
         camera = bpy.path.abspath(self.camera_file) if self.camera_file else None
+        uncalibrated = camera is None
         options = ExtractOptions(key=self.key, mirror=self.mirror, subjects=self.subjects,
-                                 min_motion=self.min_motion, scale=self.scale)
+                                 min_motion=self.min_motion, register=self.register,
+                                 camera_model=self.camera_model if uncalibrated else "auto",
+                                 scale=self.scale if uncalibrated and self.scale > 0 else None,
+                                 known_length=self.known_length if uncalibrated and self.known_length > 0 else None,
+                                 between=tuple(self.between) if uncalibrated and self.known_length > 0 else None,
+                                 subject_height=(self.subject_height if uncalibrated and self.subject_height > 0
+                                                 else None))
         options.validate()
         overwrite = self.overwrite
         to_make = check_library_folder(folder)

@@ -30,9 +30,23 @@ def add_arguments(p):
     p.add_argument("--key-colour", metavar="RGB", help="chroma-key colour, R,G,B or hex (default: estimated)")
     p.add_argument("--mirror", action="store_true", help="add a mirrored copy of every sprite")
     p.add_argument("--camera", metavar="CAMERA.json",
-                   help="ground-calibrated camera (see 'calibrate'); default: a top-down view at --scale")
-    p.add_argument("--scale", type=float, default=0.001, metavar="M_PER_PX",
-                   help="metres per pixel of a top-down view without --camera (default 0.001)")
+                   help="ground-calibrated camera (see 'calibrate'); default: an uncalibrated view "
+                        "(--camera-model)")
+    p.add_argument("--camera-model", choices=("auto", "topdown", "side"), default="auto",
+                   help="without --camera: topdown (seen from above), side (a level side view: ground from the "
+                        "lowest point, motion across the picture only), or auto (decide from the footage; "
+                        "default)")
+    p.add_argument("--scale", type=float, metavar="M_PER_PX",
+                   help="metres per pixel without --camera (default: from --known-length or --subject-height, "
+                        "else 1 mm per pixel is assumed)")
+    p.add_argument("--known-length", type=float, metavar="METRES",
+                   help="a length in the footage (an arena's diameter, say) that sets the scale; with --between")
+    p.add_argument("--between", metavar="X1,Y1,X2,Y2", help="the pixels the known length lies between")
+    p.add_argument("--subject-height", type=float, metavar="METRES",
+                   help="the subject's height: sets a side view's scale (implies a side view)")
+    p.add_argument("--register", choices=("auto", "on", "off"), default="auto",
+                   help="register frames to the background when the camera moves (auto: when the footage "
+                        "shows it moving; default)")
     p.add_argument("--subjects", type=int, default=1, metavar="N",
                    help="track N subjects, each into its own library LIBRARY_1 .. LIBRARY_N (default 1)")
     p.add_argument("--min-motion", type=float, default=0.0, metavar="M_PER_S",
@@ -56,11 +70,26 @@ def _range(text):
         raise VideoSpritesError(f"--range {text!r}: expected START:STOP frame numbers, e.g. 0:500") from None
 
 
+def _between(text):
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+        if len(vals) != 4:
+            raise ValueError
+    except ValueError:
+        raise VideoSpritesError(f"--between {text!r}: expected four pixel numbers X1,Y1,X2,Y2") from None
+    return vals
+
+
 def run(args):
     start, stop = _range(args.range)
     opts = ExtractOptions(start=start, stop=stop, key=args.key, key_colour=_rgb(args.key_colour) if args.key_colour else None,
                           mirror=args.mirror, subjects=args.subjects, min_motion=args.min_motion,
-                          raster_height=args.raster_height, scale=args.scale, fps=args.fps, smooth=args.smooth)
+                          raster_height=args.raster_height, scale=args.scale, fps=args.fps, smooth=args.smooth,
+                          camera_model=args.camera_model, known_length=args.known_length,
+                          between=_between(args.between), subject_height=args.subject_height,
+                          register=args.register)
     result = extract(args.footage, args.output, camera=args.camera, options=opts, overwrite=args.overwrite,
                      progress=None if args.quiet else TextProgress())
     for line in result.summary():

@@ -105,3 +105,28 @@ def test_import_footage_greyed_out_while_a_job_runs(addon):
     finally:
         wm.video_sprites_job.running = False
     assert bpy.ops.video_sprites.import_footage.poll()
+
+
+def test_import_footage_camera_model_and_known_length(addon, clip, tmp_path):
+    import json
+
+    libdir = tmp_path / "libs"
+    assert bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir), mirror=False,
+                                                camera_model="topdown", known_length=0.4,
+                                                between=(0.0, 0.0, 200.0, 0.0)) == {"FINISHED"}
+    item = bpy.context.scene.video_sprites.libraries[0]
+    with open(os.path.join(bpy.path.abspath(item.path), "manifest.json"), encoding="utf-8") as fh:
+        manifest = json.load(fh)
+    cm = manifest["camera_model"]
+    assert cm["model"] == "topdown"
+    assert cm["scale_from"] == "known length 0.4 m over 200.0 px"
+    assert abs(cm["metres_per_pixel"] - 0.002) < 1e-9  # Blender properties are float32
+
+
+def test_import_footage_bad_known_length_writes_nothing(addon, clip, tmp_path):
+    libdir = tmp_path / "libs"
+    with pytest.raises(RuntimeError, match="lies outside the 320x240 picture"):
+        bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir), known_length=0.4,
+                                             between=(0.0, 0.0, 900.0, 0.0))
+    assert not libdir.exists()
+    assert len(bpy.context.scene.video_sprites.libraries) == 0
