@@ -309,7 +309,7 @@ class FrameRegistrar:
         self.offsets = {}
         self.correlations = []
         self.key_frames = 0
-        self._key = None  # (texture, valid mask, offset of the key frame, small)
+        self._key = None  # (texture, valid mask, offset) of the key frame
         self._last = None  # offset of the previous frame relative to the key frame (small px)
         self._prev = None  # (texture, valid mask, offset) of the previous frame
         self._velocity = None  # the last frame's step (small px)
