@@ -20,6 +20,7 @@ import bpy
 
 from ..core.errors import VideoSpritesError
 from .images import write_rgba
+from .materials import unshaded_sprite
 from .libraries import library_abspath, open_library
 
 __all__ = ["actor_objects", "create_actor", "set_library", "face_camera", "show_sprite", "preview_image",
@@ -106,39 +107,7 @@ def _build_mesh(name, library):
 
 def _new_material(name, image):
     mat = bpy.data.materials.new(name)
-    if mat.node_tree is None:  # Blender 4.2; 5.0 makes the tree at once and deprecates use_nodes
-        mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    nodes.clear()
-    tex = nodes.new("ShaderNodeTexImage")
-    tex.name = tex.label = SPRITE_NODE
-    tex.image = image
-    # REPEAT would pull the opposite edge into a sprite's border; CLIP keeps it transparent.
-    tex.extension = "CLIP"
-    tex.interpolation = "Linear"
-    tex.location = (-500, 0)
-    emission = nodes.new("ShaderNodeEmission")
-    emission.location = (-200, -120)
-    transparent = nodes.new("ShaderNodeBsdfTransparent")
-    transparent.location = (-200, 80)
-    mix = nodes.new("ShaderNodeMixShader")
-    mix.location = (50, 0)
-    out = nodes.new("ShaderNodeOutputMaterial")
-    out.location = (280, 0)
-    links.new(tex.outputs["Color"], emission.inputs["Color"])
-    links.new(tex.outputs["Alpha"], mix.inputs["Fac"])
-    links.new(transparent.outputs[0], mix.inputs[1])
-    links.new(emission.outputs[0], mix.inputs[2])
-    links.new(mix.outputs[0], out.inputs["Surface"])
-    # EEVEE and the material preview show alpha only when blended (4.2 and 5.0 keep
-    # blend_method in sync with surface_render_method).
-    if hasattr(mat, "surface_render_method"):
-        mat.surface_render_method = "BLENDED"
-    else:
-        mat.blend_method = "BLEND"
-    if hasattr(mat, "shadow_method"):  # gone in 5.0
-        mat.shadow_method = "HASHED"
-    mat.use_backface_culling = False
+    unshaded_sprite(mat, image, SPRITE_NODE, shadow_method="HASHED")
     return mat
 
 
