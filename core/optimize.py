@@ -560,49 +560,15 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     return OptimizeResult(seqs, total, history, it, state["accepted"], stopped, time.monotonic() - t0)
 
 
-def _leader_copies(model, seqs, a):
-    """The sequences of ``a``'s formation leaders, as candidates for ``a``.
-
-    A follower held at a fixed world offset moves exactly as its leader does, so
-    the leader's own sprites (same library, cut to the follower's lengths) keep
-    the formation frame for frame; beam search, which looks a few steps ahead,
-    often loses that over a long curved path.
-    """
-    m = model.models[a]
-    out = []
-    for t in model.terms_of[a]:
-        if t.kind != "location" or getattr(t, "follower", None) != a or t.leader is None:
-            continue
-        if t.spec.offset_frame != "world":
-            continue
-        lead = model.models[t.leader]
-        if lead.spec.library != m.spec.library or lead.spec.fixed != m.spec.fixed:
-            continue
-        seq = np.asarray(seqs[t.leader], np.int64)
-        seq = seq[:m.spec.max_length] if m.spec.fixed == "start" else seq[-m.spec.max_length:]
-        if len(seq) >= m.spec.min_length:
-            out.append(seq.copy())
-    return out
-
-
 def _restart_stage(model, seqs, group, width, seed, cancel, deadline):
-    """Beam-search each actor of ``group`` against the current others (and try its leaders' own
-    sequences); keep the cheapest of those and its current sequence."""
+    """Beam-search each actor of ``group`` against the current others; keep it where cheaper."""
     rng = np.random.default_rng(seed)
     for a in group:
         a = int(a)
-        best = model.actor_cost(a)
         seq, cost = beam_search(model, a, width, rng, deadline, cancel, patience=patience_for(model.models[a].fps))
-        tries = [(seq, cost)] if seq is not None else []
-        kept = seqs[a]
-        for cand in _leader_copies(model, seqs, a):
-            model.set_sequence(a, cand)
-            tries.append((cand, model.actor_cost(a)))
-            model.set_sequence(a, kept)
-        for cand, cost in tries:
-            if cost < best:
-                best, seqs[a] = cost, cand
-        model.set_sequence(a, seqs[a])
+        if seq is not None and cost < model.actor_cost(a):
+            seqs[a] = seq
+            model.set_sequence(a, seq)
 
 
 def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience, max_iterations,
