@@ -285,9 +285,9 @@ class FrameRegistrar:
         returned in full-size pixels).
     min_correlation : float
         Lowest ECC correlation coefficient (after alignment, on the
-        background's texture) accepted as a registration. Measured: 0.24 to
-        0.6 on the fly clip's faint mesh floor, at most 0.14 on a flat
-        screen with sensor noise (where ECC usually does not converge at all).
+        background's texture) accepted as a registration. Measured: about
+        0.24 at the lowest on the fly clip's faint mesh floor; below 0.08 on
+        a flat screen with sensor noise (where ECC often does not converge).
 
     Attributes
     ----------
@@ -428,24 +428,34 @@ class FrameRegistrar:
     def _register(self, key_hp, hp, valid, last, velocity=None):
         """Shift of ``hp``'s content relative to ``key_hp`` (small pixels) and its ECC correlation.
 
-        ECC starts from the phase correlation's shift, the previous frame's
-        and that one moved on by the last frame's step. A texture that
-        repeats (a mesh floor) can match about as well one period away: of
-        the results within 0.05 of the best correlation, the one nearest the
-        predicted shift is taken (a camera does not jump a period in a frame).
+        ECC starts from the shift predicted by the last frame's step; where
+        that match is weak or the phase correlation's shift disagrees with
+        it, also from the phase correlation's shift and the previous frame's.
+        A texture that repeats (a mesh floor) can match about as well one
+        period away: of the results within 0.05 of the best correlation, the
+        one nearest the predicted shift is taken (a camera does not jump a
+        period in a frame).
         """
         (dx, dy), _ = cv2.phaseCorrelate(key_hp, hp, self._window)
         pred = last + (velocity if velocity is not None else 0.0)
-        guesses = [np.array([dx, dy]), last.copy(), pred]
-        found = []
+        phase = np.array([dx, dy])
         crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 60, 1e-4)
-        for g in guesses:
+        found = []
+
+        def ecc(g):
             warp = np.array([[1, 0, g[0]], [0, 1, g[1]]], np.float32)
             try:
                 rho, warp = cv2.findTransformECC(key_hp, hp, warp, cv2.MOTION_TRANSLATION, crit, valid, 3)
             except cv2.error:
-                continue
+                return
             found.append((np.array([warp[0, 2], warp[1, 2]], float), float(rho)))
+
+        ecc(pred)
+        # the other starts only where the phase correlation disagrees, or the prediction failed
+        if not found or found[0][1] < 0.5 or np.hypot(*(found[0][0] - phase)) > 1.5:
+            for g in (phase, last):
+                if all(np.hypot(*(g - h)) > 0.5 for h in (pred, phase) if h is not g):
+                    ecc(g)
         if not found:
             return last.copy(), -1.0
         top = max(r for _, r in found)
