@@ -25,6 +25,10 @@ addon : module, function
     enabled. Its submodules are reached as attributes after importing them,
     e.g. ``importlib.import_module(addon.__name__ + ".core.library")``.
     Operators are reached as ``bpy.ops.video_sprites.<name>``.
+motion_library : str, session
+    A 2,000-sprite synthetic motion library with transitions
+    (``tests/core/motion_library.py``, seed 3): blank sprites, real motion.
+    Shared by the solve and animate tests (its shortest-path cache too).
 fresh_file : None, function, autouse
     Every test starts on an empty file: ``bpy.ops.wm.read_homefile(use_empty=True)``.
     Add-ons stay enabled across it.
@@ -111,6 +115,16 @@ def addon(installed_addon):
     if not addon_utils.check(installed_addon)[1]:
         assert bpy.ops.preferences.addon_enable(module=installed_addon) == {"FINISHED"}
     return importlib.import_module(installed_addon)
+
+
+@pytest.fixture(scope="session")
+def motion_library(tmp_path_factory):
+    sys.path.insert(0, str(REPO / "tests" / "core"))
+    from motion_library import make_motion_library
+
+    path = tmp_path_factory.mktemp("motion") / "walk.sprites"
+    make_motion_library(str(path), 2000, seed=3)
+    return str(path)
 
 
 @pytest.fixture(autouse=True)

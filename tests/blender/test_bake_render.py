@@ -10,7 +10,6 @@ actor hiding the farther one; the saved .blend must render the same in a
 process without the add-on.
 """
 
-import contextlib
 import importlib
 import json
 import os
@@ -25,6 +24,9 @@ import pytest
 import scipy.sparse as sp
 
 import bpy
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
+from unwritable import read_only  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -218,15 +220,6 @@ def test_baked_frames_show_each_sprite_on_its_ground_point_with_its_shadow(addon
     assert blue.any()  # the far one still shows above the near one
 
 
-def test_a_larger_frame_for_a_person_to_look_at(addon, baked, project):
-    """Renders one frame at half size and copies it to /tmp/vs_bake_render_look.png."""
-    scene, blend, sol = baked
-    scene.render.resolution_percentage = 50
-    out = _mod(addon, "scene.render").render_frames(scene, str(project / "look"), frames=[9])
-    assert os.path.isfile(out[0])
-    shutil.copy(out[0], "/tmp/vs_bake_render_look.png")
-
-
 REOPEN = r"""
 import os, sys
 import bpy
@@ -266,26 +259,6 @@ def test_the_saved_blend_renders_the_same_without_the_addon(addon, baked, projec
     assert (np.abs(a[..., :3] - PLATE_RGB).max(axis=2) > 40).sum() > 50  # sprites are in it, not just plate
 
 
-@contextlib.contextmanager
-def read_only(folder):
-    folder.chmod(0o555)
-    immutable = False
-    try:
-        probe = folder / ".probe"
-        try:
-            probe.write_text("")
-        except OSError:
-            pass
-        else:
-            probe.unlink()
-            if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(folder)]).returncode:
-                pytest.skip("cannot make a folder unwritable here")
-            immutable = True
-        yield folder
-    finally:
-        if immutable:
-            subprocess.run(["chattr", "-i", str(folder)])
-        folder.chmod(0o755)
 
 
 def test_render_refuses_bad_input_and_writes_nothing(addon, project, tmp_path):

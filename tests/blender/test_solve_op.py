@@ -19,16 +19,9 @@ import pytest
 import bpy
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import WALK_SPEED, make_motion_library  # noqa: E402
+from motion_library import WALK_SPEED  # noqa: E402
 
 pytestmark = pytest.mark.slow
-
-
-@pytest.fixture(scope="module")
-def motion_library(tmp_path_factory):
-    path = tmp_path_factory.mktemp("solve") / "walk.sprites"
-    make_motion_library(str(path), 2000, seed=3)
-    return str(path)
 
 
 def _mod(addon, name):

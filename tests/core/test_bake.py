@@ -1,10 +1,8 @@
 """Baking a solved actor to a PNG sequence: the shadow composite, the files, re-bakes and failures."""
 
-import contextlib
 import json
 import os
-import shutil
-import subprocess
+import sys
 
 import cv2
 import numpy as np
@@ -16,6 +14,9 @@ from core.errors import Cancelled, VideoSpritesError
 from core.library import load_library
 from core.library_writer import LibraryWriter
 from core.solution import ActorSolution
+
+sys.path.insert(0, os.path.dirname(__file__))
+from unwritable import read_only  # noqa: E402
 
 RASTER = {"width": 6, "height": 8, "metres_per_pixel": 0.05, "ground_row": 6}
 
@@ -197,27 +198,6 @@ def test_bake_refuses_bad_input_and_writes_nothing(lib, tmp_path):
     assert os.listdir(tmp_path / "b") == [BAKE_JSON]
 
 
-@contextlib.contextmanager
-def read_only(folder):
-    """``folder`` made unwritable: by its mode, or for root (who ignores modes) immutable with chattr."""
-    folder.chmod(0o555)
-    immutable = False
-    try:
-        probe = folder / ".probe"
-        try:
-            probe.write_text("")
-        except OSError:
-            pass
-        else:
-            probe.unlink()
-            if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(folder)]).returncode:
-                pytest.skip("cannot make a folder unwritable here")
-            immutable = True
-        yield folder
-    finally:
-        if immutable:
-            subprocess.run(["chattr", "-i", str(folder)])
-        folder.chmod(0o755)
 
 
 def test_bake_into_an_unwritable_folder_says_so(lib, tmp_path):
