@@ -10,8 +10,9 @@ Prints, for each case, the numbers the issue asks for:
 * ``greenscreen_axe_man.mp4`` (when ../shared/footage is there): displacement
   spread across and toward/away from the camera, top-down against side view,
   and the median height with ``--subject-height 1.75``;
-* ``fly_pair.mp4``: the registered camera motion, and windows where the floor
-  moved while a fly stood.
+* ``fly_pair.mp4``: the registered camera motion against an independent
+  measure (Lucas-Kanade corners on the floor), and the windows where the floor
+  moved while a fly stood on it (by that measure): how far its track moved.
 
 Run: ``nice -n 10 .venv/bin/python bench/bench_uncalibrated.py``
 """
@@ -29,6 +30,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from core.extract import ExtractOptions, extract  # noqa: E402
 from core.library import load_library  # noqa: E402
 from core.synth import render_topdown  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "core"))
+from floor_flow import floor_motion, grey_frames, picture_positions  # noqa: E402
 
 MPP = 0.00125
 ARENA = (0, 120, 320, 120)
@@ -82,9 +86,9 @@ def synthetic(tmp):
     _write(os.path.join(tmp, "still"), frames=60, metres_per_pixel=MPP, pan=(1.0, 0.5), still=True)
     res, lib, _ = _run(os.path.join(tmp, "still"), os.path.join(tmp, "still.lib"), register="on")
     g = np.asarray(lib.ground) / 0.001
-    off = np.array([res.offsets[f] for f in lib.source_frame])
+    pic = np.array(list(picture_positions(lib, res.offsets).values()))
     print(f"still mouse, camera panning (1, 0.5) px/frame: registered track range {np.ptp(g, axis=0).round(2)} px, "
-          f"in the picture {np.ptp(g + off, axis=0).round(1)} px")
+          f"in the picture {np.ptp(pic, axis=0).round(1)} px")
 
 
 def footage(tmp):
@@ -111,20 +115,35 @@ def footage(tmp):
     steps = np.array([np.hypot(*(off[t + 1] - off[t])) for t in sorted(off)[:-1]])
     print(f"  floor step per frame: median {np.median(steps):.2f} px, 99% {np.percentile(steps, 99):.1f} px, "
           f"max {steps.max():.1f} px")
-    for p in res.libraries:
-        lib = load_library(p)
-        pos = dict(zip(lib.source_frame.tolist(), np.asarray(lib.ground) / 0.001))
-        rows = []
-        for t in pos:
-            if t + 10 in pos and np.hypot(*(off[t + 10] - off[t])) > 10:
-                rows.append((np.hypot(*(pos[t + 10] - pos[t])),
-                             np.hypot(*(pos[t + 10] + off[t + 10] - pos[t] - off[t]))))
-        a = np.array(rows).reshape(-1, 2)
-        still = a[:, 0] < 2
-        print(f"  {os.path.basename(p)}: {len(a)} windows of 10 frames where the floor moved > 10 px; the fly "
-              f"stood (registered < 2 px) in {still.sum()}: registered median "
-              f"{np.median(a[still, 0]) if still.any() else float('nan'):.2f} px against "
-              f"{np.median(a[still, 1]) if still.any() else float('nan'):.1f} px in the picture")
+    bg = res.camera_model.get("background") or {}
+    print(f"  background: {bg.get('kind')} of {bg.get('frames')} frames, {bg.get('size')} px, "
+          f"{bg.get('coverage', 0) * 100:.0f}% seen, noise {bg.get('noise')}; lowest correlation "
+          f"{res.camera_model['registered']['min_correlation']:.2f}")
+    # an independent measure of the floor's motion: Lucas-Kanade corners (tests/core/floor_flow.py)
+    frames = grey_frames(fly, 600)
+    libs = [load_library(p) for p in res.libraries]
+    pics = [picture_positions(lib, off) for lib in libs]
+    grounds = [dict(zip(lib.source_frame.tolist(), np.asarray(lib.ground) / 0.001)) for lib in libs]
+    agree, stood = [], []
+    for t in range(595):
+        if np.hypot(*(off[t + 5] - off[t])) < 5 or not all(t in p and t + 5 in p for p in pics):
+            continue
+        floor = floor_motion(frames, t, 5, [[p[f] for p in pics if f in p] for f in range(t, t + 6)])
+        if floor is None:
+            continue
+        agree.append(np.hypot(*(off[t + 5] - off[t] - floor)))
+        for k, (pic, g) in enumerate(zip(pics, grounds)):
+            if np.hypot(*(pic[t + 5] - pic[t] - floor)) < 1.0:
+                stood.append((t, k, np.hypot(*floor), np.hypot(*(g[t + 5] - g[t]))))
+    agree = np.array(agree)
+    print(f"  registration against corner tracking over 5 frames (floor moved >= 5 px): {len(agree)} windows, "
+          f"difference median {np.median(agree):.2f} px, 95% {np.percentile(agree, 95):.2f} px")
+    st = np.array(stood).reshape(-1, 4)
+    print(f"  a fly stood on the floor (picture motion = floor motion within 1 px) in {len(st)} windows, the "
+          f"floor moving {st[:, 2].min():.1f}-{st[:, 2].max():.1f} px: its registered track moved median "
+          f"{np.median(st[:, 3]):.2f} px, at most {st[:, 3].max():.2f} px")
+    for t, k, f, g in st[np.argsort(-st[:, 2])][:3]:
+        print(f"    frames {int(t)}-{int(t) + 5}, fly {int(k) + 1}: floor moved {f:.1f} px, track {g:.2f} px")
 
 
 if __name__ == "__main__":

@@ -369,11 +369,11 @@ class FrameRegistrar:
             self.offsets[int(index)] = np.zeros(2)
             return np.zeros(2)
         key_hp, key_valid, key_off = self._key
-        rel, rho = self._register(key_hp, hp, valid, self._last, self._velocity)
+        rel, rho = self._register(key_hp, key_valid, hp, valid, self._last, self._velocity)
         if rho < self.min_correlation and self._prev is not None and self._prev[2] is not key_off:
             # the key frame no longer matches: register to the previous frame, which becomes the key
-            prev_hp, _, prev_off = self._prev
-            step, rho2 = self._register(prev_hp, hp, valid, np.zeros(2), self._velocity)
+            prev_hp, prev_valid, prev_off = self._prev
+            step, rho2 = self._register(prev_hp, prev_valid, hp, valid, np.zeros(2), self._velocity)
             if rho2 > rho:
                 key_off = prev_off
                 rel, rho = step, rho2
@@ -411,7 +411,7 @@ class FrameRegistrar:
         b, vb = self._texture(frame_b, mask_b)
         self._window = self._window if self._window is not None and self._window.shape == a.shape else \
             cv2.createHanningWindow((a.shape[1], a.shape[0]), cv2.CV_32F)
-        rel, rho = self._register(a, b, vb, np.zeros(2))
+        rel, rho = self._register(a, va, b, vb, np.zeros(2))
         if rho < self.min_correlation:
             return None, 1.0
         both = (va > 0) & (vb > 0)
@@ -425,8 +425,8 @@ class FrameRegistrar:
         r1 = float(np.mean(np.abs(b - moved)[keep]))
         return rel * self.downscale, r1 / max(r0, 1e-9)
 
-    def _register(self, key_hp, hp, valid, last, velocity=None):
-        """Shift of ``hp``'s content relative to ``key_hp`` (small pixels) and its ECC correlation.
+    def _register(self, key_hp, key_valid, hp, valid, last, velocity=None):
+        """Shift of ``hp``'s content relative to ``key_hp`` (small pixels) and the correlation there.
 
         ECC starts from the shift predicted by the last frame's step; where
         that match is weak or the phase correlation's shift disagrees with
@@ -436,7 +436,9 @@ class FrameRegistrar:
         one nearest the predicted shift is taken (a camera does not jump a
         period in a frame).
         """
-        (dx, dy), _ = cv2.phaseCorrelate(key_hp, hp, self._window)
+        # copies: at sizes the DFT likes (320 x 240, say) OpenCV 4.11 applies the window to its
+        # inputs in place, and the key frame faded a little more with every frame registered to it
+        (dx, dy), _ = cv2.phaseCorrelate(key_hp.copy(), hp.copy(), self._window)
         pred = last + (velocity if velocity is not None else 0.0)
         phase = np.array([dx, dy])
         crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 60, 1e-4)
@@ -460,4 +462,28 @@ class FrameRegistrar:
             return last.copy(), -1.0
         top = max(r for _, r in found)
         near = [f for f in found if f[1] >= top - 0.05]
-        return min(near, key=lambda f: np.hypot(*(f[0] - pred)))
+        shift, _ = min(near, key=lambda f: np.hypot(*(f[0] - pred)))
+        return shift, self._overlap_correlation(key_hp, key_valid, hp, valid, shift)
+
+    @staticmethod
+    def _overlap_correlation(key_hp, key_valid, hp, valid, shift):
+        """Normalised correlation of the two textures where both see the background, after the shift.
+
+        ECC's own coefficient also counts the key frame's masked and
+        out-of-view parts, so it falls as the overlap shrinks although the
+        match is as good: measured 0.99 down to 0.5 over a 24 px pan on
+        a textured floor whose true overlap kept 0.99. Taken for the key-frame
+        decision, it made a new key frame every 15 frames, and each key adds
+        its error to every later frame.
+        """
+        h, w = hp.shape
+        warp = np.float32([[1, 0, shift[0]], [0, 1, shift[1]]])
+        moved = cv2.warpAffine(hp, warp, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        seen = cv2.warpAffine(valid.astype(np.float32), warp, (w, h),
+                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP) > 0.999
+        both = seen & (key_valid > 0)
+        if both.sum() < 100:
+            return -1.0
+        a = key_hp[both] - key_hp[both].mean()
+        b = moved[both] - moved[both].mean()
+        return float(np.dot(a, b) / max(np.sqrt(np.dot(a, a) * np.dot(b, b)), 1e-12))

@@ -20,7 +20,7 @@ the manifest (``camera_model``).
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -33,6 +33,7 @@ from .footage import open_footage
 from .keying import apply_key, choose_key, fit_key, frame_background
 from .library import file_sha256
 from .library_writer import LibraryWriter
+from .mosaic import BackgroundMosaic
 from .progress import check_cancel, report
 from .subjects import Subject, find_subjects, subject_alpha
 
@@ -506,6 +507,33 @@ def _detect(small_model, frame, count, min_area):
     return out
 
 
+def _register_clip(clip, opts, pad, small_model, registrar, cancel, progress, keep=60):
+    """Register every frame of the range; returns up to ``keep`` (frame, subject mask, offset) spread over it.
+
+    The samples are what :class:`~core.mosaic.BackgroundMosaic` takes.
+    """
+    stop = clip.count if opts.stop is None else min(opts.stop, clip.count)
+    total = max(stop - opts.start, 1)
+    picks = set(np.linspace(opts.start, stop - 1, min(keep, total)).round().astype(int).tolist())
+    samples = []
+    for n, (index, frame) in enumerate(clip.frames(start=opts.start)):
+        if index >= stop:
+            break
+        check_cancel(cancel)
+        if pad:
+            frame = _pad(frame, pad)
+        movers = _movers(small_model, frame)
+        off = registrar.update(frame, index, movers)
+        if index in picks:
+            samples.append((frame, movers, off))
+        if n % 8 == 0:
+            report(progress, 0.02 + 0.33 * min((n + 1) / total, 1.0), f"registering frame {index}")
+    if not samples:
+        raise VideoSpritesError(f"{clip.path}: no frame could be decoded in range {opts.start}:{opts.stop}",
+                                path=clip.path)
+    return samples
+
+
 def _movers(small_model, frame):
     """Full-size mask of whatever the key sees as not background (at half size), grown by a margin.
 
@@ -708,6 +736,19 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
                                 "checked; ask for fewer subjects")
     del samples
     small_model = model.downscaled(2)
+    mosaic, base = None, 0.02
+    if registrar is not None:
+        # Registered before anything is written: footage that cannot be registered leaves
+        # nothing behind, and the whole clip's frames give the moving background its median.
+        samples = _register_clip(clip, opts, pad, small_model, registrar, cancel, progress)
+        if model.local:
+            mosaic = BackgroundMosaic(samples)
+            # the spatial median's noise level counts the floor's texture too
+            model = replace(model, noise=min(model.noise, mosaic.noise))
+            cam_info["background"] = {"kind": "mosaic", "frames": len(samples), "size": list(mosaic.size),
+                                      "coverage": round(mosaic.coverage(), 4), "noise": round(mosaic.noise, 3)}
+        del samples
+        base = 0.35
     source = {"path": os.path.abspath(clip.path), "sha256": file_sha256(clip.path) if os.path.exists(clip.path)
               else None, "kind": clip.kind, "frames": clip.count, "size": list(clip.size)}
     params = asdict(opts)
@@ -739,11 +780,19 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
             subs = _detect(small_model, frame, len(dests), min_area)
             fcam = camera
             if registrar is not None:
-                fcam = camera.shifted(registrar.update(frame, index, _movers(small_model, frame)))
+                if index not in registrar.offsets:
+                    raise VideoSpritesError(f"{clip.path}: frame {index} decoded now but not when the frames "
+                                            "were registered; the file may be damaged", path=clip.path)
+                fcam = camera.shifted(registrar.offsets[index])
             if len(dests) > 1 and len(areas) >= 3:
                 # With several subjects, the next-largest blob may be noise.
                 subs = [s for s in subs if s.area >= 0.25 * np.median(areas[-200:])]
-            background = frame_background(model, frame) if subs else None
+            if not subs:
+                background = None
+            elif mosaic is not None:
+                background = mosaic.background(registrar.offsets[index], lambda: frame_background(model, frame))
+            else:
+                background = frame_background(model, frame)
             assigned = _assign(tracks, subs, max_jump) if len(dests) > 1 else [subs[0] if subs else None]
             taken = []  # subjects already written this frame (by bbox)
             for k, sub in enumerate(assigned):
@@ -792,7 +841,7 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
                         continue
                 w.add(rgba, sh, g, size, index)
             if frames_read % 8 == 0:
-                report(progress, 0.02 + 0.96 * min(frames_read / total, 1.0), f"frame {index}")
+                report(progress, base + (0.98 - base) * min(frames_read / total, 1.0), f"frame {index}")
         if frames_read == 0:
             raise VideoSpritesError(f"{clip.path}: no frame could be decoded")
         for k, w in enumerate(writers):

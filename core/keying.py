@@ -24,7 +24,8 @@ import numpy as np
 
 from .errors import VideoSpritesError
 
-__all__ = ["KeyModel", "fit_key", "choose_key", "apply_key", "frame_background", "green_fraction", "despill"]
+__all__ = ["KeyModel", "fit_key", "choose_key", "apply_key", "frame_background", "green_fraction", "despill",
+           "noise_level"]
 
 _KINDS = ("chroma", "difference", "alpha")
 
@@ -263,8 +264,18 @@ def _noise(samples, background, local_kernel=0):
     devs = []
     for s in samples[:10]:
         bg = _local_background(s[..., :3], local_kernel) if local_kernel else background
-        devs.append(np.abs(s[..., :3].astype(np.float32) - bg).max(axis=-1))
-    devs = np.stack(devs)
+        devs.append(np.abs(s[..., :3].astype(np.float32) - bg).max(axis=-1).ravel())
+    return noise_level(np.concatenate(devs))
+
+
+def noise_level(devs):
+    """Robust noise level (grey levels) from pixels' largest channel deviation from their background.
+
+    See :func:`_noise`; used as well for a moving camera's mosaic background.
+    """
+    devs = np.asarray(devs, np.float32)
+    if devs.size == 0:
+        return 1.0
     return max(1.4826 * float(np.median(devs)), float(np.percentile(devs, 90)) / 1.645, 1.0)
 
 

@@ -3,6 +3,7 @@ model, and registering a camera that moves."""
 
 import json
 import os
+import sys
 
 import cv2
 import numpy as np
@@ -13,6 +14,9 @@ from core.errors import VideoSpritesError
 from core.extract import ExtractOptions, extract
 from core.library import load_library
 from core.synth import render_topdown
+
+sys.path.insert(0, os.path.dirname(__file__))
+from floor_flow import floor_motion, grey_frames, picture_positions  # noqa: E402
 
 MPP = 0.00125  # the synthetic floor's true scale: 1.25 mm per pixel
 ARENA = (0, 120, 320, 120)  # 320 px across the picture: 0.40 m
@@ -185,10 +189,13 @@ def test_panning_camera_registered_within_the_static_accuracy(static_lib, pan_cl
     err = _errors_mm(lib, truth)
     static = _errors_mm(s_lib, s_truth)
     assert len(lib) >= 85
-    # within half a pixel, and within a few times the (sub-pixel: 0.08 px) static error (measured here:
-    # 0.42 against 0.10 mm; 0.19 against 0.11 mm on the 120-frame clip of the benchmark)
-    assert np.median(err) < 0.5 * MPP * 1000, f"median {np.median(err):.2f} mm"
-    assert np.median(err) < 4 * np.median(static) + 0.1
+    # within the static case's (sub-pixel: 0.08 px) accuracy: registration adds about 0.02 px, and the
+    # mosaic background keys the sprite as well as the still camera's median does
+    assert np.median(err) < 1.25 * np.median(static), f"median {np.median(err):.3f} mm, static " \
+        f"{np.median(static):.3f} mm"
+    assert np.percentile(err, 95) < 1.5 * np.percentile(static, 95)
+    assert res.camera_model["background"]["kind"] == "mosaic"
+    assert res.camera_model["background"]["coverage"] > 0.8
     with open(os.path.join(res.libraries[0], "manifest.json"), encoding="utf-8") as fh:
         m = json.load(fh)
     assert m["camera_model"]["registered"]["motion"] == "translation"
@@ -213,8 +220,8 @@ def test_still_subject_under_a_panning_camera_gets_a_still_track(tmp_path):
     assert len(lib) >= 55
     assert np.max(np.ptp(g, axis=0)) < 1.0, f"track wanders {np.ptp(g, axis=0)} px"
     # while in the picture the mouse moved with the floor
-    off = np.array([res.offsets[f] for f in lib.source_frame])
-    assert np.max(np.ptp(g + off, axis=0)) > 50
+    pic = np.array(list(picture_positions(lib, res.offsets).values()))
+    assert np.ptp(pic[:, 0]) > 50 and np.ptp(pic[:, 1]) > 25
 
 
 def test_textureless_background_cannot_be_registered(tmp_path):
@@ -276,17 +283,33 @@ def test_fly_pair_registered_to_the_floor(tmp_path):
     # one period off (65 px at frame 570) would show as a jump
     steps = [np.hypot(*(off[t + 1] - off[t])) for t in range(599)]
     assert max(steps) < 20, f"the floor jumps {max(steps):.1f} px at frame {int(np.argmax(steps)) + 1}"
-    still = 0
-    for p in res.libraries:
-        lib = load_library(p)
-        pos = dict(zip(lib.source_frame.tolist(), np.asarray(lib.ground) / 0.001))
-        for t in pos:
-            if t + 10 in pos and np.hypot(*(off[t + 10] - off[t])) > 10:
-                moved = np.hypot(*(pos[t + 10] - pos[t]))
-                in_picture = np.hypot(*(pos[t + 10] + off[t + 10] - pos[t] - off[t]))
-                still += moved < 2 and in_picture > 8
-    # some windows where the floor moves > 10 px and a fly stands: its track stays still
-    assert still >= 1
+    # A fly that stands on the floor while the crop moves: told by an independent measure of the floor's
+    # motion (Lucas-Kanade corners), its registered track must stay still.
+    frames = grey_frames(path, 600)
+    libs = [load_library(p) for p in res.libraries]
+    pics = [picture_positions(lib, off) for lib in libs]
+    grounds = [dict(zip(lib.source_frame.tolist(), np.asarray(lib.ground) / 0.001)) for lib in libs]
+    checked, agree, moved = [], [], []
+    for t in range(595):
+        # windows of 5 frames where the floor moves at least 5 px (the flies rarely stand longer
+        # while the crop moves: it follows them)
+        if np.hypot(*(off[t + 5] - off[t])) < 5 or not all(t in p and t + 5 in p for p in pics):
+            continue
+        avoid = [[p[f] for p in pics if f in p] for f in range(t, t + 6)]
+        floor = floor_motion(frames, t, 5, avoid)
+        if floor is None:
+            continue
+        agree.append(np.hypot(*(off[t + 5] - off[t] - floor)))
+        for pic, g in zip(pics, grounds):
+            if np.hypot(*(pic[t + 5] - pic[t] - floor)) < 1.0:  # the fly stood on the floor
+                checked.append(np.hypot(*(g[t + 5] - g[t])))
+                moved.append(np.hypot(*floor))
+    # measured: 394 windows, registration and corners within 0.15 px at the median; 13 windows where
+    # a fly stood while the floor moved 5-20 px, its track moving at most 1.01 px
+    assert len(agree) >= 100 and np.median(agree) < 0.5, f"registration and corner tracking differ {agree}"
+    assert len(checked) >= 5, f"only {len(checked)} windows where the floor moved and a fly stood"
+    assert max(checked) < 1.5, f"a standing fly's track moved {np.round(checked, 2)} px (floor {moved})"
+    assert np.median(moved) > 5
 
 
 def test_cli_prints_the_scale_used(static_clip, tmp_path):
