@@ -524,6 +524,7 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     history = [(0.0, 0, total)]
     coupled = [np.array([b for b in range(n_act) if b != a and _coupled(model, a, b)], np.int64)
                for a in range(n_act)]
+    copies = copy_followers(model)
     groups = [np.asarray(g, np.int64) for g in (stages or [])]
     groups = groups + [np.arange(n_act)] if len(groups) > 1 else [np.arange(n_act)]
     state = {"it": 0, "accepted": 0, "last_report": 0.0, "stage": 0, "stages": len(groups)}
@@ -536,11 +537,19 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
                 later[g] = False
             model.active[:] = ~later
             state["stage"] = si
+            limit = time_limit
+            if time_limit is not None and not joint:
+                # An earlier stage gets its share of the time left, not all of it: the
+                # followers' stages (and the joint one) would never start.
+                now = time.monotonic() - t0
+                limit = now + max(time_limit - now, 0.0) / (len(groups) - si)
             if 0 < si < len(groups) - 1 and stage_width:
                 _restart_stage(model, seqs, group, stage_width, seed, cancel,
-                               None if time_limit is None else t0 + time_limit)
+                               None if limit is None else t0 + limit)
             stopped = _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience,
-                             max_iterations, time_limit, turn, progress, cancel, on_improvement)
+                             max_iterations, limit, turn, progress, cancel, on_improvement, copies)
+            if stopped == "time" and not joint and time.monotonic() - t0 < time_limit:
+                continue  # the stage's share is spent, not the run's
             if stopped != "patience":
                 break
     except Cancelled as err:
@@ -560,6 +569,36 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     return OptimizeResult(seqs, total, history, it, state["accepted"], stopped, time.monotonic() - t0)
 
 
+def copy_followers(model):
+    """Follow terms whose follower can copy its leader's sprites: ``{follower: [term, ...]}``.
+
+    A follower held at a fixed world offset from a leader of the same library
+    (fixed at the same end) keeps the formation frame for frame by playing the
+    leader's own sequence, wherever the leader goes.
+    """
+    out = {}
+    for t in model.terms:
+        if t.kind != "location" or getattr(t, "leader", None) is None or t.spec.offset_frame != "world":
+            continue
+        m, lead = model.models[t.follower], model.models[t.leader]
+        if lead.spec.library == m.spec.library and lead.spec.fixed == m.spec.fixed and \
+                m.spec.start_sprite is None and m.spec.end_sprite is None:
+            out.setdefault(t.follower, []).append(t)
+    return out
+
+
+def _leader_copies(model, seqs, terms):
+    """The leaders' current sequences cut to the follower's lengths, as candidates for it."""
+    out = []
+    for t in terms:
+        m = model.models[t.follower]
+        seq = np.asarray(seqs[t.leader], np.int64)
+        seq = seq[:m.spec.max_length] if m.spec.fixed == "start" else seq[-m.spec.max_length:]
+        if len(seq) >= m.spec.min_length:
+            out.append(seq.copy())
+    return out
+
+
 def _restart_stage(model, seqs, group, width, seed, cancel, deadline):
     """Beam-search each actor of ``group`` against the current others; keep it where cheaper."""
     rng = np.random.default_rng(seed)
@@ -572,7 +611,7 @@ def _restart_stage(model, seqs, group, width, seed, cancel, deadline):
 
 
 def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience, max_iterations,
-           time_limit, turn, progress, cancel, on_improvement):
+           time_limit, turn, progress, cancel, on_improvement, copies=None):
     """Hill-climb the actors of ``group`` in turns until each fails ``patience`` tries in a row.
 
     Returns why it stopped: ``"patience"``, ``"time"`` or ``"iterations"``.
@@ -599,6 +638,24 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
         if stale[a]:
             current[a] = model.actor_cost(a)
             stale[a] = False
+        if copies and a in copies and all(model.active[t.leader] for t in copies[a]):
+            for cand in _leader_copies(model, seqs, copies[a]):
+                if len(cand) == len(seqs[a]) and np.array_equal(cand, seqs[a]):
+                    continue
+                state["it"] += 1
+                cost = float(model.actor_costs(a, Batch(m, cand[None, :], np.array([len(cand)])))[0])
+                if cost < current[a] - 1e-9 * max(1.0, abs(current[a])):
+                    seqs[a] = cand
+                    model.set_sequence(a, cand)
+                    current[a] = model.actor_cost(a)
+                    stale[coupled[a]] = True
+                    total = model.total() if joint else None
+                    state["accepted"] += 1
+                    shown = total if joint else model.total()
+                    history.append((time.monotonic() - t0, state["it"], float(shown)))
+                    if on_improvement is not None:
+                        on_improvement(a, cand, float(shown))
+                    fails[a] = 0
         reuse = model.reusable(a)
         free = "end" if m.spec.fixed == "start" else "start"
         for _ in range(turn):

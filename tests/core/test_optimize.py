@@ -169,6 +169,27 @@ def test_formation_stages_put_leaders_first(lib):
     assert formation_stages(solve_animation(_spec(lib, cyc), [lib]).model) == []
 
 
+def test_a_time_limit_leaves_followers_their_stage_and_a_world_offset_follower_copies_its_leader(lib):
+    # A leader that never converges (patience beyond the budget) used to spend the whole time
+    # limit in the first stage: the follower kept its first guess. Now each earlier stage gets its
+    # share, and a follower at a world offset, same library, plays its leader's own sprites.
+    pts = [[0.0, 0.0], [0.7, 0.15], [1.2, 0.6]]
+    data = {"time_unit": "seconds",
+            "actors": [{"name": "leader", "start": pts[0], "length": 3, "min_length": 2},
+                       {"name": "follower", "start": [0.0, 0.4], "length": 3, "min_length": 2}],
+            "constraints": [{"type": "path", "actor": "leader", "points": pts, "distance_strength": 1000.0,
+                             "remaining_strength": 1000.0},
+                            {"type": "location", "actor": "follower", "relative_to": "leader",
+                             "offset": [0.0, 0.4], "strength": 2000.0, "tolerance": 0.04}],
+            "optimizer": {"patience": 10 ** 9, "time_limit": 6.0, "n_nearest": 60, "init": "beam"}}
+    res = solve_animation(_spec(lib, data), [lib])
+    lead, follow = res.sequences
+    row = next(r for r in res.model.breakdown() if r["type"] == "location")
+    # the leader may have moved on since the follower's last turn, but not far
+    assert np.mean(follow == lead) > 0.5
+    assert row["measures"]["mean_distance"] < 0.04 and not row["unmet"]
+
+
 def test_assemble_and_fit_lengths():
     seqs, lengths = assemble_rows([(np.array([1, 2]), 2), (np.array([[5, 6, -1], [7, -1, -1]]), np.array([2, 1])),
                                    (np.array([9]), 1)])
