@@ -574,9 +574,55 @@ class LocationTerm(_Term):
         frames, d2, w = self._distances(a, batch, world)
         return frames, self.spec.strength * np.where(w, d2, 0.0)
 
+    def _after_end(self, a, batch, world):
+        """Squared distances at the leader's frames after the follower's last one, and which count.
+
+        A follower that ends before its leader stands where it stopped while the
+        leader walks on: those frames are part of following too (without them
+        the cheapest formation is the shortest). Fixed-start actors, no window.
+        Returns ``(d2, valid)``, (C, K) each, or None when there are none.
+        """
+        if self.leader is None or self.spec.window is not None:
+            return None
+        models = world.models
+        if models[self.follower].spec.fixed != "start" or models[self.leader].spec.fixed != "start":
+            return None
+        fb = batch if a == self.follower else world.batches[self.follower]
+        lb = batch if a == self.leader else world.batches[self.leader]
+        f_end = fb.frames[np.arange(fb.size), fb.lengths - 1]
+        l_end = lb.frames[np.arange(lb.size), lb.lengths - 1]
+        span = int(l_end.max() - f_end.min())
+        if span <= 0:
+            return None
+        frames = f_end[:, None] + np.arange(1, span + 1)[None, :]  # (Cf, K)
+        if a == self.follower:
+            lp, lv, _, _ = _rows_at(lb, frames)
+        else:
+            lp, lv, _, _ = lb.at_frames(frames[0])
+            if lb.is_part:
+                # before the candidates' cut the leader plays its current sequence
+                cp, cv, _, _ = world.batches[self.leader].at_frames(frames[0])
+                early = (frames[0] < lb.cut_lo)[None, :, None]
+                lp, lv = np.where(early, cp, lp), np.where(early, cv, lv)
+            frames = np.broadcast_to(frames, lp.shape[:2])
+        target = self._target(frames, lp, lv)
+        last = fb.p[np.arange(fb.size), fb.lengths - 1]  # (Cf, 2), held
+        d2 = np.sum((last[:, None, :] - target) ** 2, axis=-1)
+        return d2, frames <= l_end[:, None]
+
+    def final_cost(self, a, batch, world, cache=None):
+        got = None if batch.partial else self._after_end(a, batch, world)
+        if got is None:
+            return np.zeros(batch.size)
+        d2, valid = got
+        return self.spec.strength * np.where(valid, d2, 0.0).sum(axis=1)
+
     def report(self, world):
         _, d2, w = self._distances(self.follower, world.batches[self.follower], world)
         d = np.sqrt(d2[0][w[0]])
+        after = self._after_end(self.follower, world.batches[self.follower], world)
+        if after is not None:
+            d = np.concatenate([d, np.sqrt(after[0][0][after[1][0]])])
         cost = float(self.spec.strength * np.sum(d ** 2))
         mean = float(d.mean()) if d.size else 0.0
         unmet = mean > self.spec.tolerance

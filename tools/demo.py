@@ -144,13 +144,16 @@ def build_scene(blend, library, camera_json, frames=SCENE_FRAMES, seed=0, time_l
     row = constraint_rows.add_constraint(walker, "PATH", name="Circle")
     row.curve = constraint_rows.make_path_curve(coll, start, shape="CIRCLE", size=CIRCLE_RADIUS,
                                                 name="Walker Path")
-    # Footage turns are gentle and displacements jitter with the gait: hold the path hard.
-    row.distance_strength, row.remaining_strength, row.tolerance = 5000.0, 3000.0, 0.1
+    # Footage turns are gentle and displacements jitter with the gait: hold the path hard. And
+    # walk it whole: the circle's last part heads toward the camera, where the footage has few
+    # sprites, and at 3000 per metre left the solve kept 0.6 m of it unwalked (walking it costs
+    # more distance from the curve: 0.05 m against 0.02 m on average, within the tolerance).
+    row.distance_strength, row.remaining_strength, row.tolerance = 5000.0, 20000.0, 0.1
 
     crosser = actors.create_actor(context, item, name="Crosser", location=(CROSS_FROM[0], CROSS_FROM[1], 0.0))
     row = constraint_rows.add_constraint(crosser, "PATH", name="Across")
     row.curve = _line_curve(coll, "Crosser Path", CROSS_FROM, CROSS_TO)
-    row.distance_strength, row.remaining_strength, row.tolerance = 5000.0, 3000.0, 0.1
+    row.distance_strength, row.remaining_strength, row.tolerance = 5000.0, 20000.0, 0.1
 
     follower = actors.create_actor(context, item, name="Follower",
                                    location=(start[0] + FOLLOW_OFFSET[0], start[1] + FOLLOW_OFFSET[1], 0.0))

@@ -342,3 +342,50 @@ def test_fixed_end_siblings_score_as_separate_moves(motion):
         want.update({tuple(r[:n]): c for r, n, c in zip(full, ln, costs)})
     assert set(got) == set(want) and len(want) > 20
     assert_allclose([got[r] for r in want], list(want.values()), rtol=1e-9, atol=1e-7)
+
+
+def test_a_follower_that_ends_before_its_leader_pays_for_the_frames_it_misses(motion):
+    """Without the frames after its end, the cheapest formation was the shortest follower."""
+    costs, _ = load_transitions(motion)
+    graph = TransitionGraph(costs)
+    data = {"actors": [{"name": "h", "start": [0, 0], "length": 60, "min_length": 30, "max_length": 90},
+                       {"name": "o", "start": [0.2, 0], "length": 40, "min_length": 20, "max_length": 90}],
+            "constraints": [{"type": "location", "actor": "o", "relative_to": "h", "offset": [0.2, 0],
+                             "strength": 3.0}]}
+    model = CostModel(parse_spec(data, fps=30.0), [motion], [graph])
+    rng = np.random.default_rng(4)
+    for a, n in ((0, 60), (1, 40)):
+        model.set_sequence(a, random_sequence(model.models[a], n, rng))
+    ph, po = model.world.batches[0].p[0], model.world.batches[1].p[0]
+    off = np.array([0.2, 0.0])
+    within = np.sum((po - ph[:40] - off) ** 2)
+    after = np.sum((po[-1] - ph[40:] - off) ** 2)  # it stands where it stopped while h walks on
+    row = next(r for r in model.breakdown() if r["type"] == "location")
+    assert_allclose(row["cost"], 3.0 * (within + after), rtol=1e-9)
+    assert_allclose(model.total(), sum(t.value(model.world) for t in model.terms))
+    # both actors' scores see it, whole or on a changed part
+    for a in (0, 1):
+        assert_allclose(model.actor_cost(a) - model.actor_costs(a, Batch.single(model.models[a],
+                                                                                model.world.seqs[a]))[0], 0.0)
+    paths = ApproxPaths(model, {0: load_or_compute_paths(motion, graph.with_node_penalty(np.full(len(motion), 0.05)),
+                                                         60, use_cache=False)}, 60)
+    tested = 0
+    for _ in range(60):
+        a = int(rng.integers(2))
+        seq = model.world.seqs[a]
+        kind, k, l = _move(rng, len(seq), True, True)
+        cand = candidates(model, paths, a, seq, kind, k, l)
+        if cand is None:
+            continue
+        full, lengths, _ = cand
+        pb = part_batch(model, a, seq, kind, k, l, full, lengths)
+        if pb is None:
+            continue
+        assert_allclose(model.actor_costs(a, pb), model.actor_costs(a, Batch(model.models[a], full, lengths)),
+                        rtol=1e-9, atol=1e-7)
+        tested += 1
+    assert tested >= 10
+    # a follower as long as its leader misses nothing
+    model.set_sequence(1, model.world.seqs[0].copy())
+    row = next(r for r in model.breakdown() if r["type"] == "location")
+    assert_allclose(row["measures"]["mean_distance"], 0.0, atol=1e-9)
