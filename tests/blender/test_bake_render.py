@@ -484,3 +484,29 @@ def test_the_operators_bake_set_the_footage_plate_and_camera_and_render(addon, p
     results = [shell.modal(bpy.context, tick) for _ in range(4)]
     assert results == [{"RUNNING_MODAL"}] * 3 + [{"FINISHED"}]
     assert sorted(os.listdir(tmp_path / "frames2")) == ["0001.png", "0002.png", "0003.png", "contact_sheet.png"]
+
+
+def test_a_movie_plate_shows_its_own_frame_at_each_scene_frame(addon, tmp_path):
+    """A movie picked as the plate plays along: scene frame k shows the movie's k-th frame."""
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 4
+    _mod(addon, "scene.camera").camera_from_file(scene, _core_camera(lambda n: _mod(addon, "core." + n)))
+    greys = [40, 100, 160, 220]  # one flat grey per movie frame: what a codec keeps exactly enough
+    movie = str(tmp_path / "plate.avi")
+    out = cv2.VideoWriter(movie, cv2.VideoWriter_fourcc(*"MJPG"), FPS, SIZE)
+    for g in greys:
+        out.write(np.full((SIZE[1], SIZE[0], 3), g, np.uint8))
+    out.release()
+    plate = _mod(addon, "scene.plate")
+    assert plate.set_plate(scene, movie) == []
+    assert plate.plate_image(scene).source == "MOVIE"
+    render = _mod(addon, "scene.render")
+    render.configure_render(scene, "CYCLES", samples=1, percentage=PERCENT)
+    scene.render.use_file_extension = False
+    seen = []
+    for k in (1, 3, 4):
+        scene.frame_set(k)
+        scene.render.filepath = str(tmp_path / f"f{k}.png")
+        bpy.ops.render.render(write_still=True)
+        seen.append(int(np.median(_pixels(tmp_path / f"f{k}.png")[..., :3])))
+    assert all(abs(s - greys[k - 1]) <= 6 for s, k in zip(seen, (1, 3, 4))), seen
