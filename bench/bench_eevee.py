@@ -38,8 +38,7 @@ def main():
     import bpy
     pkg.register()
     bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
-    render = sys.modules["video_sprites.scene.render"] if "video_sprites.scene.render" in sys.modules else \
-        __import__("video_sprites.scene.render", fromlist=["render"])
+    from video_sprites.scene import render
     scene = bpy.context.scene
     frames = {}
     with tempfile.TemporaryDirectory() as tmp:
