@@ -205,6 +205,10 @@ class VSPRITES_PG_scene(bpy.types.PropertyGroup):
     # bake and render settings (scene/bake.py, scene/render.py)
     bake_folder: StringProperty(name="Bake Folder", default="//sprites", subtype="DIR_PATH", options=_RELATIVE_PATH,
                                 description="Folder of the baked image sequences, one sub-folder per actor")
+    dissolve_jumps: BoolProperty(name="Dissolve Jumps", default=False,
+                                 description="Blend the frame after each jump between the pose that would have "
+                                             "come next and the one jumped to (softens the jump; a faint double "
+                                             "image for one frame)")
     render_engine: EnumProperty(name="Engine", default="CYCLES", items=(
         ("CYCLES", "Cycles", "Path traced; the ground can be a shadow catcher"),
         ("EEVEE", "EEVEE", "Rasterized; no shadow catcher, sprites sorted per object"),

@@ -18,22 +18,28 @@ frames' bounding boxes (alpha > 0) on the billboard raster. It prints:
 - at jumps without a dissolve, and with each dissolve variant: a symmetric
   cross-fade of ``L`` frames across the jump (``L`` = 1, 2, 3; the frames
   before the jump fade out along ``i``'s natural continuation while ``j``
-  fades in from its natural predecessors, in premultiplied space), measured
-  as the largest step change in the frames around the jump (the peak is what
-  one sees) and as the sum over those steps (a dissolve spreads the change; it
-  cannot remove it), with ratios to the no-dissolve figure and to natural
-  steps;
+  fades in from its natural predecessors, in premultiplied space), and
+  "1 fr, hold i" (frame ``t + 1`` is the even blend of ``i`` itself and
+  ``j``), measured over the 7 steps around jumps with 3 natural steps each
+  side: the largest step change (the peak is what one sees), the sum over
+  those steps (a dissolve spreads the change; it cannot remove it), the share
+  of jumps whose peak is above the natural steps' 90th percentile, with
+  ratios to no dissolve and to a natural stretch of 7 steps;
 - ghosting: in the blended frames, the part of the subject's cover (sprite
   alpha > 0.1, shadow left out) that is half transparent (alpha below 0.9),
   against the same for plain frames, and the blended cover's area against
   the mean of its two sources (a double image is wider than either);
-- the number of jumps measured;
-- when ``core/dissolve.py`` exists, that its ``dissolve_jumps`` gives the
-  frames of the variant it implements.
+- whole sequences with every jump dissolved over one frame (dense jumps
+  too): the larger change of the jump step and the step after, the share of
+  all steps above the natural 90th percentile, the 99th percentile step;
+- with ``--scenes abc``, the same for the solved sequences of the paper's
+  scenes (``tests/core/mouse_scenes.py``), ``--time-limit`` seconds a solve;
+- when ``core/dissolve.py`` exists, that its ``dissolve_jumps`` gives this
+  bench's 1-frame blend (largest difference, of 255).
 
 Needs ``../shared/footage``; without it it says so and exits 0.
 
-Run: ``nice -n 10 .venv/bin/python bench/bench_dissolve.py [--walks 40] [--length 300] [--seed 13]``
+Run: ``nice -n 10 .venv/bin/python bench/bench_dissolve.py [--walks 20] [--length 300] [--seed 13] [--scenes abc]``
 """
 
 import argparse
@@ -50,6 +56,15 @@ import numpy as np  # noqa: E402
 from core.bake import composite_sprite  # noqa: E402
 from core.library import predecessors  # noqa: E402
 from core.transition_store import load_transitions  # noqa: E402
+
+#: the dissolves tried: a symmetric cross-fade of 1, 2 or 3 frames; "1h" the 1-frame one that blends
+#: with the frame before the jump instead of its natural successor
+VARIANTS = (1, "1h", 2, 3)
+
+
+def variant_name(v):
+    return "1 fr, hold i" if v == "1h" else f"cross-fade {v} fr"
+
 
 #: subject cover and "fully opaque" thresholds of the ghosting measure (alpha in 0..1)
 COVER, OPAQUE = 0.1, 0.9
@@ -143,13 +158,14 @@ def quantize(p):
     return straight_to_premult(premult_to_straight_u8(p))
 
 
-def crossfade_plan(seq, t, length, succ, pred):
+def crossfade_plan(seq, t, length, succ, pred, hold=False):
     """Frames of a symmetric ``length``-frame cross-fade across the jump ``seq[t] -> seq[t + 1]``.
 
     Returns a list of ``(frame, a_sprite, b_sprite, w_b)``: the frame shows
     ``(1 - w_b) a + w_b b`` in premultiplied space; ``a`` continues
-    ``seq[t]`` naturally past the jump and ``b`` leads into ``seq[t + 1]``
-    along its natural predecessors (a run's end or start is held).
+    ``seq[t]`` naturally past the jump (or holds it, ``hold``: the frame
+    before the jump) and ``b`` leads into ``seq[t + 1]`` along its natural
+    predecessors (a run's end or start is held).
     """
     start = t + 1 - length // 2
     plan = []
@@ -164,7 +180,7 @@ def crossfade_plan(seq, t, length, succ, pred):
         else:
             b = int(seq[f])
             a = int(seq[t])
-            for _ in range(f - t):
+            for _ in range(0 if hold else f - t):
                 a = int(succ[a]) if succ[a] >= 0 else a
         plan.append((f, a, b, w))
     return plan
@@ -195,11 +211,13 @@ def stats(x):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cache", default="/tmp/vs13s/mouse", help="folder of the mouse library")
-    ap.add_argument("--walks", type=int, default=40)
+    ap.add_argument("--walks", type=int, default=20)
     ap.add_argument("--length", type=int, default=300, help="frames per walk")
     ap.add_argument("--gap", type=int, default=6, help="fewest frames between two jumps")
     ap.add_argument("--p-jump", type=float, default=0.25, help="chance of a jump per frame once the gap is over")
     ap.add_argument("--seed", type=int, default=13)
+    ap.add_argument("--scenes", default="", help="also measure the solved sequences of these scenes (a, b, c)")
+    ap.add_argument("--time-limit", type=float, default=20.0, help="seconds per solve with --scenes")
     args = ap.parse_args()
     from mouse_scenes import FOOTAGE
     if not os.path.isdir(FOOTAGE):
@@ -211,25 +229,102 @@ def main():
     costs, _ = load_transitions(lib)
     rng = np.random.default_rng(args.seed)
     seqs, typical = walks(lib, costs, args.walks, args.length, args.gap, args.p_jump, rng)
+    print(f"== openfield mouse: {len(lib)} sprites on a {lib.raster['width']}x{lib.raster['height']} raster; "
+          f"median kept jump cost {typical:.3g} ==")
+    print(f"\n-- {len(seqs)} seeded walks of {args.length} frames (a jump at most every {args.gap} frames, "
+          f"chance {args.p_jump:g} a frame after that) --")
+    measure(lib, seqs)
+    if args.scenes:
+        from core.solution import solution_dict, solve_animation
+        from core.spec import parse_spec
+        import mouse_scenes
+        solved = []
+        for name in args.scenes:
+            data, _ = getattr(mouse_scenes, f"mouse_scene_{name}")(lib)
+            data["optimizer"] = dict(data.get("optimizer", {}), time_limit=args.time_limit)
+            spec = parse_spec(data, fps=lib.fps, library_count=1, library_tags=[set(lib.tags)], seed=args.seed)
+            sol = solution_dict(solve_animation(spec, [lib]))
+            solved += [np.array([f["sprite"] for f in a["frames"]], np.int64) for a in sol["actors"]]
+        print(f"\n-- the solved sequences of the paper's scenes ({args.scenes}) on the mouse, "
+              f"{args.time_limit:g} s per solve --")
+        measure(lib, solved)
+    succ = np.asarray(lib.successor, np.int64)
+    check_core(lib, seqs, succ)
+    print(f"\n{time.perf_counter() - t0:.1f} s")
+
+
+def whole_sequence(lib, s, fr):
+    """Premultiplied frames of ``s`` with the 1-frame cross-fade at every jump (frames never overlap)."""
+    succ = np.asarray(lib.successor, np.int64)
+    out = [fr.premult(int(k)) for k in s]
+    for t in range(len(s) - 1):
+        i, j = int(s[t]), int(s[t + 1])
+        if succ[i] != j and i != j:
+            a = int(succ[i]) if succ[i] >= 0 else i
+            out[t + 1] = quantize(0.5 * fr.premult(a) + 0.5 * fr.premult(j))
+    return out
+
+
+def measure_whole(lib, seqs, nat_p90):
+    """Every step of whole sequences, every jump dissolved (dense jumps too): the 1-frame cross-fade."""
+    succ = np.asarray(lib.successor, np.int64)
+    fr = Frames(lib)
+    peaks0, peaks1, all0, all1 = [], [], [], []
+    for s in seqs:
+        if len(s) < 3:
+            continue
+        plain = [fr.premult(int(k)) for k in s]
+        dis = whole_sequence(lib, s, fr)
+        c0 = np.array([change(plain[k], plain[k + 1])[0] for k in range(len(s) - 1)])
+        c1 = np.array([change(dis[k], dis[k + 1])[0] for k in range(len(s) - 1)])
+        all0.append(c0)
+        all1.append(c1)
+        is_jump = (succ[s[:-1]] != s[1:]) & (s[:-1] != s[1:])
+        for t in np.nonzero(is_jump)[0]:  # the steps a jump's dissolve touches: t -> t+1 and t+1 -> t+2
+            peaks0.append(c0[t:t + 2].max())
+            peaks1.append(c1[t:t + 2].max())
+    all0, all1 = np.concatenate(all0), np.concatenate(all1)
+    peaks0, peaks1 = np.array(peaks0), np.array(peaks1)
+    print(f"whole sequences, every jump dissolved over 1 frame ({peaks0.size} jumps, {all0.size} steps), premult RGB:")
+    print(f"  larger change of the jump step and the step after: {peaks0.mean():.2f} -> {peaks1.mean():.2f} "
+          f"({peaks1.mean() / peaks0.mean():.2f} x)")
+    print(f"  steps above the natural steps' 90th percentile ({nat_p90:.2f}): {np.mean(all0 > nat_p90) * 100:.1f}% -> "
+          f"{np.mean(all1 > nat_p90) * 100:.1f}%; 99th percentile step {np.percentile(all0, 99):.2f} -> "
+          f"{np.percentile(all1, 99):.2f}; all steps summed {all0.sum():.0f} -> {all1.sum():.0f}")
+
+
+def measure(lib, seqs):
+    """Print the change at natural steps, at jumps with and without each dissolve, and the ghosting."""
     succ = np.asarray(lib.successor, np.int64)
     pred = predecessors(succ)
     fr = Frames(lib)
-    lengths = (1, 2, 3)
-    margin = max(lengths)  # steps this far from a jump are not "natural" baseline steps
-    nat_rgb, nat_a, nat_ghost = [], [], []
-    jumps = []  # per jump: {variant: (peak rgb, peak a, sum rgb, sum a)}
+    lengths = VARIANTS
+    margin = 3  # steps this far from a jump are not "natural" baseline steps
+    steps = 2 * margin + 1
+    nat_rgb, nat_a, nat_ghost, nat_peak = [], [], [], []
+    jumps = []  # per jump: {variant: (peak rgb, peak a, sum rgb, sum a, jump-step rgb, jump-step a)}
     ghosts = {L: [] for L in lengths}
+    njump_steps = repeats = 0
     for s in seqs:
         n = len(s)
-        is_jump = np.zeros(max(n - 1, 0), bool)
-        is_jump[:] = (succ[s[:-1]] != s[1:]) & (s[:-1] != s[1:])
+        if n < 2:
+            continue
+        is_jump = (succ[s[:-1]] != s[1:]) & (s[:-1] != s[1:])
+        repeats += int((s[:-1] == s[1:]).sum())
+        njump_steps += int(is_jump.sum())
         near = np.zeros(n - 1, bool)
         for t in np.nonzero(is_jump)[0]:
             near[max(0, t - margin):t + margin + 1] = True
-        for t in np.nonzero(~near)[0]:
+        nat_here = np.full(n - 1, np.nan)
+        for t in np.nonzero(~near & (s[:-1] != s[1:]))[0]:
             r, a = change(fr.premult(s[t]), fr.premult(s[t + 1]))
             nat_rgb.append(r)
             nat_a.append(a)
+            nat_here[t] = r
+        for t0 in range(0, n - 1 - steps + 1, steps):  # disjoint natural stretches as long as a jump's window
+            w = nat_here[t0:t0 + steps]
+            if not np.isnan(w).any():
+                nat_peak.append(w.max())
         for k in s[::7]:
             nat_ghost.append(plain_ghost(lib, int(k)))
         for t in np.nonzero(is_jump)[0]:
@@ -241,81 +336,76 @@ def main():
             for L in (0,) + lengths:
                 frames = list(base)
                 if L:
-                    for f, a, b, w in crossfade_plan(s, t, L, succ, pred):
+                    for f, a, b, w in crossfade_plan(s, t, int(str(L)[0]), succ, pred, hold=str(L).endswith("h")):
                         frames[f - lo] = quantize((1 - w) * fr.premult(a) + w * fr.premult(b))
                         ghosts[L].append(ghost(lib, a, b, w))
                 ch = np.array([change(frames[k], frames[k + 1]) for k in range(len(frames) - 1)])
-                row[L] = (ch[:, 0].max(), ch[:, 1].max(), ch[:, 0].sum(), ch[:, 1].sum(), ch[margin, 0], ch[margin, 1])
+                row[L] = (ch[:, 0].max(), ch[:, 1].max(), ch[:, 0].sum(), ch[:, 1].sum(), ch[margin, 0],
+                          ch[margin, 1])
             jumps.append(row)
-    nat_rgb, nat_a = np.array(nat_rgb), np.array(nat_a)
-    njump_steps = sum(int(((succ[s[:-1]] != s[1:]) & (s[:-1] != s[1:])).sum()) for s in seqs)
     frames_total = sum(len(s) for s in seqs)
-    print(f"== openfield mouse: {len(lib)} sprites on a {lib.raster['width']}x{lib.raster['height']} raster; "
-          f"{len(seqs)} walks, {frames_total} frames, {njump_steps} jumps (one every "
-          f"{frames_total / max(njump_steps, 1):.1f} frames), {len(jumps)} isolated jumps measured; "
-          f"median kept jump cost {typical:.3g} ==")
+    print(f"{frames_total} frames, {njump_steps} jumps (one every {frames_total / max(njump_steps, 1):.1f} frames), "
+          f"{repeats} repeats (left out), {len(jumps)} jumps measured (those with {margin} natural steps each side)")
+    if not jumps or not nat_rgb:
+        print("too few jumps or natural steps to measure")
+        return
+    nat_rgb, nat_a, nat_peak = np.array(nat_rgb), np.array(nat_a), np.array(nat_peak)
     print("change per step = mean |difference| over the union of the two frames' boxes, 0..255")
-    print(f"natural steps ({nat_rgb.size}):   premult RGB {stats(nat_rgb)}")
-    print(f"                           alpha       {stats(nat_a)}")
+    print(f"natural steps ({nat_rgb.size}):       premult RGB {stats(nat_rgb)}")
+    print(f"                               alpha       {stats(nat_a)}")
     j0 = np.array([r[0] for r in jumps])
     print(f"jump step, no dissolve ({len(jumps)}):  premult RGB {stats(j0[:, 4])}   "
           f"= {j0[:, 4].mean() / nat_rgb.mean():.2f} x natural")
-    print(f"                           alpha       {stats(j0[:, 5])}   = {j0[:, 5].mean() / nat_a.mean():.2f} x natural")
-    steps = 2 * margin + 1
-    print(f"\nover the {steps} steps around each jump (frames t-{margin} .. t+{margin + 1}, the jump is t -> t+1):")
-    print("variant          peak RGB (x none, x natural)   peak alpha (x none, x natural)   sum RGB (x none)   "
-          "sum alpha (x none)")
+    print(f"                               alpha       {stats(j0[:, 5])}   "
+          f"= {j0[:, 5].mean() / nat_a.mean():.2f} x natural")
+    p90 = np.percentile(nat_rgb, 90)
+    print(f"\nover the {steps} steps around each jump (frames t-{margin} .. t+{margin + 1}; the jump is t -> t+1); "
+          f"a natural stretch of {steps} steps ({nat_peak.size}) peaks at RGB {nat_peak.mean():.2f} on average "
+          f"and sums to about {steps * nat_rgb.mean():.2f} RGB, {steps * nat_a.mean():.2f} alpha")
+    print("variant          peak RGB (x none, x natural stretch)  peak alpha (x none)  sum RGB (x none)  "
+          "sum alpha (x none)  jumps peaking above natural p90")
     for L in (0,) + lengths:
         v = np.array([r[L] for r in jumps])
-        name = "no dissolve" if L == 0 else f"cross-fade {L} fr"
+        name = "no dissolve" if L == 0 else variant_name(L)
         print(f"{name:16s} {v[:, 0].mean():7.2f} ({v[:, 0].mean() / j0[:, 0].mean():.2f}, "
-              f"{v[:, 0].mean() / nat_rgb.mean():.2f})            "
-              f"{v[:, 1].mean():7.2f} ({v[:, 1].mean() / j0[:, 1].mean():.2f}, {v[:, 1].mean() / nat_a.mean():.2f})"
-              f"             {v[:, 2].mean():7.2f} ({v[:, 2].mean() / j0[:, 2].mean():.2f})   "
-              f"{v[:, 3].mean():7.2f} ({v[:, 3].mean() / j0[:, 3].mean():.2f})")
-        if L:
-            lower = np.mean(v[:, 0] < j0[:, 0] - 1e-6)
-            print(f"{'':16s} peak RGB lower than without at {lower * 100:.0f}% of jumps")
-    base_sum = steps * nat_rgb.mean()
-    print(f"(a natural stretch of {steps} steps sums to about {base_sum:.2f} RGB, "
-          f"{steps * nat_a.mean():.2f} alpha)")
+              f"{v[:, 0].mean() / nat_peak.mean():.2f})                 "
+              f"{v[:, 1].mean():6.2f} ({v[:, 1].mean() / j0[:, 1].mean():.2f})        "
+              f"{v[:, 2].mean():6.2f} ({v[:, 2].mean() / j0[:, 2].mean():.2f})     "
+              f"{v[:, 3].mean():6.2f} ({v[:, 3].mean() / j0[:, 3].mean():.2f})       "
+              f"{np.mean(v[:, 0] > p90) * 100:.0f}%"
+              + ("" if L == 0 else f"   (peak lower than without at {np.mean(v[:, 0] < j0[:, 0] - 1e-6) * 100:.0f}%)"))
     ng = float(np.mean(nat_ghost))
-    print(f"\nghosting: subject cover (sprite alpha > {COVER}) that is half transparent (< {OPAQUE}); plain frames "
+    print(f"ghosting: subject cover (sprite alpha > {COVER}) that is half transparent (< {OPAQUE}); plain frames "
           f"{ng * 100:.1f}%")
     for L in lengths:
         g = np.array(ghosts[L])
-        print(f"  cross-fade {L} fr: blended frames {g[:, 0].mean() * 100:.1f}% half transparent "
+        nb = int(str(L)[0])
+        print(f"  {variant_name(L)}: blended frames {g[:, 0].mean() * 100:.1f}% half transparent "
               f"(p90 {np.percentile(g[:, 0], 90) * 100:.1f}%), cover {g[:, 1].mean():.2f} x the sources' mean "
-              f"(p90 {np.percentile(g[:, 1], 90):.2f})")
-    check_core(lib, seqs, succ)
-    print(f"\n{time.perf_counter() - t0:.1f} s")
+              f"(p90 {np.percentile(g[:, 1], 90):.2f}); {nb} blended frame(s) per jump")
+    measure_whole(lib, seqs, p90)
 
 
 def check_core(lib, seqs, succ):
-    """When core/dissolve.py exists, its frames on one walk match the variant it names."""
+    """When core/dissolve.py exists, its frames on one walk match this bench's 1-frame cross-fade."""
     try:
         from core.dissolve import DISSOLVE_FRAMES, dissolve_jumps
     except ImportError:
         print("\n(core/dissolve.py not present: nothing to check against)")
         return
-    s = seqs[0][:120]
-    frames = [composite_sprite(lib.rgba[k], lib.shadow[k]) for k in s]
+    s = seqs[0][:150]
+    render = lambda k: composite_sprite(lib.rgba[k], lib.shadow[k])  # noqa: E731
+    frames = [render(k) for k in s]
     t = time.perf_counter()
-    out = dissolve_jumps(frames, s, succ)
+    out = dissolve_jumps(frames, s, succ, render)
     dt = time.perf_counter() - t
-    pred = predecessors(succ)
-    worst = 0
-    is_jump = (succ[s[:-1]] != s[1:]) & (s[:-1] != s[1:])
-    for t_ in np.nonzero(is_jump)[0]:
-        lo, hi = t_ - DISSOLVE_FRAMES, t_ + DISSOLVE_FRAMES + 1
-        if lo < 0 or hi >= len(s) or is_jump[lo:t_].any() or is_jump[t_ + 1:hi].any():
-            continue
-        for f, a, b, w in crossfade_plan(s, t_, DISSOLVE_FRAMES, succ, pred):
-            p = Frames(lib)
-            want = premult_to_straight_u8((1 - w) * p.premult(a) + w * p.premult(b))
-            worst = max(worst, int(np.abs(want.astype(int) - out[f].astype(int)).max()))
-    print(f"\ncore.dissolve.dissolve_jumps ({DISSOLVE_FRAMES}-frame cross-fade) on {len(s)} frames in {dt:.2f} s: "
-          f"largest difference from this bench's blend {worst} (of 255)")
+    want = whole_sequence(lib, s, Frames(lib))
+    worst = max(int(np.abs(premult_to_straight_u8(w).astype(int) - o.astype(int)).max()) for w, o in zip(want, out))
+    same = sum(o is f for o, f in zip(out, frames))
+    jumps = int(((succ[s[:-1]] != s[1:]) & (s[:-1] != s[1:])).sum())
+    print(f"\ncore.dissolve.dissolve_jumps ({DISSOLVE_FRAMES}-frame cross-fade) on {len(s)} frames with {jumps} jumps "
+          f"in {dt:.2f} s: {len(s) - same} frames replaced, largest difference from this bench's blend {worst} "
+          "(of 255)")
 
 
 if __name__ == "__main__":

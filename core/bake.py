@@ -38,6 +38,7 @@ import cv2
 import numpy as np
 
 from .atomic import make_temp, atomic_write_json
+from .dissolve import dissolve_jumps
 from .errors import VideoSpritesError
 from .library import BACKGROUND_PNG
 from .progress import check_cancel, report
@@ -68,6 +69,8 @@ class BakeRecord:
         Width and height of every image.
     digest : str
         :func:`track_digest` of the track baked.
+    dissolve : bool
+        Whether its jumps were cross-dissolved.
     """
 
     folder: str
@@ -76,6 +79,7 @@ class BakeRecord:
     count: int
     size: tuple
     digest: str = ""
+    dissolve: bool = False
 
     @property
     def first_path(self):
@@ -154,7 +158,8 @@ def read_bake(folder):
         if any(os.path.basename(f) != f or f in ("", ".", "..") for f in files):
             raise ValueError("a file name holds a folder")
         return BakeRecord(folder, files, int(d["first_frame"]), int(d["count"]),
-                          (int(d["size"][0]), int(d["size"][1])), str(d.get("digest", "")))
+                          (int(d["size"][0]), int(d["size"][1])), str(d.get("digest", "")),
+                          bool(d.get("dissolve", False)))
     except (KeyError, TypeError, ValueError, AttributeError, IndexError) as err:
         raise VideoSpritesError(f"{path}: not a bake record: {err}", path=path) from None
 
@@ -210,7 +215,7 @@ class StagedBake:
             self.done = True
 
 
-def stage_actor(actor, library, folder, progress=None, cancel=None):
+def stage_actor(actor, library, folder, progress=None, cancel=None, dissolve=False):
     """Write ``actor``'s bake beside ``folder`` without touching it; see :func:`bake_actor`.
 
     Returns
@@ -234,10 +239,20 @@ def stage_actor(actor, library, folder, progress=None, cancel=None):
     except OSError as err:
         raise VideoSpritesError(f"cannot bake actor {name!r}: {parent} is not writable ({err.strerror})",
                                 path=folder, actor=name) from None
+    def sprite_image(k):
+        return composite_sprite(library.rgba[k], library.shadow[k])
+
     try:
+        plain = None  # the previous frame as the sprite shows it, before any dissolve
         for k, (file, sprite) in enumerate(zip(files, sprites)):
             check_cancel(cancel)
-            out = composite_sprite(library.rgba[sprite], library.shadow[sprite])
+            out = sprite_image(sprite)
+            if dissolve and k > 0:
+                # one frame at a time: the frame after a jump blends what would have come next
+                _, blended = dissolve_jumps([plain, out], sprites[k - 1:k + 1], library.successor, sprite_image)
+                plain, out = out, blended
+            else:
+                plain = out
             if not cv2.imwrite(os.path.join(tmp, file), cv2.cvtColor(out, cv2.COLOR_RGBA2BGRA)):
                 raise VideoSpritesError(f"cannot bake actor {name!r}: writing {file} in {parent} failed",
                                         path=folder, actor=name)
@@ -247,7 +262,7 @@ def stage_actor(actor, library, folder, progress=None, cancel=None):
         atomic_write_json(os.path.join(tmp, BAKE_JSON), {
             "format": BAKE_FORMAT, "version": BAKE_VERSION, "actor": name, "library": library.path,
             "first_frame": int(frames[0]), "count": len(files), "size": [int(w), int(h)],
-            "files": list(files), "digest": digest})
+            "files": list(files), "digest": digest, "dissolve": bool(dissolve)})
         check_cancel(cancel)
         if old is not None:
             clash = [n for n in os.listdir(folder) if n not in set(old.files) | {BAKE_JSON} and n in set(files)]
@@ -261,10 +276,11 @@ def stage_actor(actor, library, folder, progress=None, cancel=None):
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     report(progress, 1.0, f"{name}: baked {len(files)} frames")
-    return StagedBake(tmp, BakeRecord(folder, files, int(frames[0]), len(files), (int(w), int(h)), digest), old)
+    return StagedBake(tmp, BakeRecord(folder, files, int(frames[0]), len(files), (int(w), int(h)), digest,
+                                      bool(dissolve)), old)
 
 
-def bake_actor(actor, library, folder, progress=None, cancel=None):
+def bake_actor(actor, library, folder, progress=None, cancel=None, dissolve=False):
     """Write ``actor``'s solved sprites as a PNG sequence in ``folder``.
 
     Parameters
@@ -277,6 +293,11 @@ def bake_actor(actor, library, folder, progress=None, cancel=None):
         The actor's bake folder; made when missing (its parent must exist).
     progress, cancel : callable, optional
         See :mod:`core.progress`.
+    dissolve : bool
+        Cross-dissolve each jump over one frame (:func:`core.dissolve.dissolve_jumps`):
+        the frame after a jump ``i -> j`` is the even blend of ``i``'s natural
+        successor and ``j``. Measured by ``bench/bench_dissolve.py``: the largest
+        frame-to-frame change around a jump falls to 0.83 of what it was.
 
     Returns
     -------
@@ -290,7 +311,7 @@ def bake_actor(actor, library, folder, progress=None, cancel=None):
         not write that the new one would overwrite. Nothing changes in
         ``folder`` then, nor when cancelled (:class:`~core.errors.Cancelled`).
     """
-    return stage_actor(actor, library, folder, progress, cancel).commit()
+    return stage_actor(actor, library, folder, progress, cancel, dissolve).commit()
 
 
 def _swap_in(tmp, folder, old):

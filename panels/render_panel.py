@@ -30,6 +30,7 @@ class VSPRITES_PT_render(bpy.types.Panel):
         box = layout.box()
         box.label(text="Bake", icon="RENDER_RESULT")
         box.prop(settings, "bake_folder")
+        box.prop(settings, "dissolve_jumps")
         box.operator("video_sprites.bake", icon="IMAGE_DATA")
         state = bake.bake_state_for_panel(scene)
         if state is None:

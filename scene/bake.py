@@ -44,6 +44,7 @@ class BakePlan:
     track: object  # core.solution.ActorSolution
     library: object  # core.library.Library
     folder: str
+    dissolve: bool = False  # cross-dissolve each jump over one frame
 
 
 def _material_name(obj):
@@ -90,7 +91,8 @@ def plan_bake(scene, objects=None, folder=DEFAULT_FOLDER):
     plans = []
     for obj, track in _solved_actors(scene, objects):
         _item, library = actor_library(obj, scene=scene)
-        plans.append(BakePlan(obj.name, track, library, os.path.join(root, bpy.path.clean_name(obj.name))))
+        plans.append(BakePlan(obj.name, track, library, os.path.join(root, bpy.path.clean_name(obj.name)),
+                              bool(scene.video_sprites.dissolve_jumps)))
     parent = os.path.dirname(root)
     if not os.path.isdir(root) and not os.path.isdir(parent):
         raise VideoSpritesError(f"cannot bake into {root}: folder {parent} does not exist", path=root)
@@ -121,7 +123,7 @@ def run_bake(plans, progress=None, cancel=None):
         for k, plan in enumerate(plans):
             sub = None if progress is None else \
                 (lambda f, msg="", k=k: progress((k + f) / n, msg))
-            staged.append(stage_actor(plan.track, plan.library, plan.folder, sub, cancel))
+            staged.append(stage_actor(plan.track, plan.library, plan.folder, sub, cancel, plan.dissolve))
         check_cancel(cancel)
         return [s.commit() for s in staged]
     except BaseException:
@@ -268,6 +270,9 @@ def bake_state(scene):
                     f"({missing[0] if missing else 'bake.json'} is not there); bake again or put them back")
         if record.digest != track_digest(track.sprites, track.frames):
             return f"actor {name!r} was solved again since its bake: bake again"
+        if record.dissolve != bool(scene.video_sprites.dissolve_jumps):
+            return (f"actor {name!r} was baked {'with' if record.dissolve else 'without'} Dissolve Jumps, "
+                    "which is now " + ("off" if record.dissolve else "on") + ": bake again")
     if not found:
         return "no sprite actor of the scene has a stored solution: solve and bake first"
     return None

@@ -358,6 +358,14 @@ def test_bake_refuses_without_a_solution_and_rebake_keeps_strangers(addon, proje
     assert sorted(os.listdir(folder)) == ["far", "near"]
     bake.bake_scene(scene, folder=str(folder))
     assert (folder / "near" / "grade.txt").read_text() == "artist"
+    # Dissolve Jumps is part of what a bake is: switched, the bake is out of date until baked again
+    assert bake.bake_state(scene) is None
+    scene.video_sprites.dissolve_jumps = True
+    assert "Dissolve Jumps" in bake.bake_state(scene)
+    bake.bake_scene(scene, folder=str(folder))
+    assert bake.bake_state(scene) is None
+    assert json.loads((folder / "near" / "bake.json").read_text())["dissolve"] is True
+    scene.video_sprites.dissolve_jumps = False
     # solving again shows the live preview instead of the old bake, which must be baked anew
     near.video_sprites_actor.frame_end = FRAMES[1] - 2
     near.video_sprites_actor.constraints[0].at_frame = FRAMES[1] - 2

@@ -114,6 +114,29 @@ def test_bake_writes_one_straight_alpha_png_per_step(lib, tmp_path):
     assert seen[-1] == 1.0
 
 
+def test_bake_with_dissolve_blends_only_the_frame_after_each_jump(lib, tmp_path):
+    from core.dissolve import dissolve_jumps
+    folder = tmp_path / "walker"
+    seq = [2, 3, 0, 1, 1]  # 3 -> 0 jumps (3's successor is 4); 0 -> 1 is natural; 1 -> 1 holds
+    rec = bake_actor(_actor(seq), lib, str(folder), dissolve=True)
+    plain = [composite_sprite(lib.rgba[k], lib.shadow[k]) for k in seq]
+    got = [_read_rgba(folder / f) for f in rec.files]
+    for k in (0, 1, 3, 4):
+        assert_array_equal(got[k], plain[k])
+    expected = dissolve_jumps(plain, seq, lib.successor, lambda k: composite_sprite(lib.rgba[k], lib.shadow[k]))
+    assert_array_equal(got[2], expected[2])
+    assert not np.array_equal(got[2], plain[2])
+    # the even premultiplied blend of sprite 4 (what would have come next) and sprite 0, on the body
+    a, b = composite_sprite(lib.rgba[4], lib.shadow[4]), plain[2]
+    assert_array_equal(got[2][3, 2, :3], ((a[3, 2, :3].astype(int) + b[3, 2, :3]) / 2 + 0.5).astype(int))
+    assert rec.dissolve and read_bake(str(folder)).dissolve
+    assert json.loads((folder / BAKE_JSON).read_text())["dissolve"] is True
+    # without it, the frames are the sprites as they are
+    rec = bake_actor(_actor(seq), lib, str(folder))
+    assert_array_equal(_read_rgba(folder / rec.files[2]), plain[2])
+    assert not rec.dissolve and not read_bake(str(folder)).dissolve
+
+
 def test_rebake_removes_only_what_the_last_bake_listed(lib, tmp_path):
     folder = tmp_path / "walker"
     bake_actor(_actor([0, 1, 2, 3, 4]), lib, str(folder))
