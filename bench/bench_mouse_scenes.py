@@ -20,7 +20,8 @@ mean cost of the jumps used against the library's typical jump, and the time.
 Needs ``../shared/footage``. The library is extracted once into ``--cache``
 (default ``/tmp/vs13s/mouse``) and reused; ``--library`` uses one made before.
 
-Run: ``nice -n 10 .venv/bin/python bench/bench_mouse_scenes.py [--scenes abc] [--time-limit 60]``
+Run: ``nice -n 10 .venv/bin/python bench/bench_mouse_scenes.py [--scenes abc] [--time-limit 60]
+[--distance-scale 1]``
 """
 
 import argparse
@@ -96,6 +97,8 @@ def main():
     ap.add_argument("--scenes", default="abc")
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--distance-scale", type=float, default=1.0,
+                    help="scales (a)'s path distance strength (1: the scene's own)")
     args = ap.parse_args()
     if not os.path.isdir(FOOTAGE):
         sys.exit(f"footage not found at {FOOTAGE}")
@@ -110,6 +113,10 @@ def main():
     met = {}
     for name in args.scenes:
         data, extra = {"a": mouse_scene_a, "b": mouse_scene_b, "c": mouse_scene_c}[name](lib)
+        if name == "a" and args.distance_scale != 1.0:
+            data["constraints"][0]["distance_strength"] *= args.distance_scale
+            print(f"(a) path distance strength x {args.distance_scale:g}: "
+                  f"{data['constraints'][0]['distance_strength']:.4g} per square metre")
         data["optimizer"] = dict(data.get("optimizer", {}), time_limit=args.time_limit)
         spec = parse_spec(data, fps=lib.fps, library_count=1, library_tags=[set(lib.tags)], seed=args.seed)
         t = time.perf_counter()

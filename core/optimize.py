@@ -342,7 +342,7 @@ def candidates(model, paths, a, seq, kind, k, l, drop_head=False, grow=0):
     return _finish(model, paths, a, seqs, lengths, head, min(n + grow, m.spec.max_length) if grow else None)
 
 
-def grow_search(model, a, seq, k, steps, width=8):
+def grow_search(model, a, seq, k, steps, width=8, deadline=None, cancel=None):
     """A short beam search on from step ``k`` of a fixed-start actor, under the real cost.
 
     Replaces ``s_k+1..s_n`` by ``steps`` sprites found by extending ``width``
@@ -353,7 +353,9 @@ def grow_search(model, a, seq, k, steps, width=8):
     footage only follows the path with frequent turns.
 
     Returns ``(rows, lengths, head)`` as :func:`candidates` with ``drop_head``
-    (rows hold steps ``k`` on; ``head == k``), or ``None``.
+    (rows hold steps ``k`` on; ``head == k``), or ``None``, also when it
+    reaches ``deadline`` (a ``time.monotonic()`` value) first: the solve's
+    time limit holds. ``cancel`` is checked at every step.
     """
     m = model.models[a]
     if m.spec.fixed != "start" or k < 1:
@@ -366,6 +368,9 @@ def grow_search(model, a, seq, k, steps, width=8):
     beams = np.array([[seq[k]]], np.int64)
     alive = np.diff(csr.indptr)
     for _ in range(steps):
+        check_cancel(cancel)
+        if deadline is not None and time.monotonic() >= deadline:
+            return None
         cand = extend_beams(csr, beams, True)
         if len(cand) == 0:
             return None
@@ -527,7 +532,7 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     copies = copy_followers(model)
     groups = [np.asarray(g, np.int64) for g in (stages or [])]
     groups = groups + [np.arange(n_act)] if len(groups) > 1 else [np.arange(n_act)]
-    state = {"it": 0, "accepted": 0, "last_report": 0.0, "stage": 0, "stages": len(groups)}
+    state = {"it": 0, "accepted": 0, "last_report": 0.0, "frac": 0.0, "stage": 0, "stages": len(groups)}
     stopped = "patience"
     try:
         for si, group in enumerate(groups):
@@ -699,7 +704,8 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
                     starts = list(dict.fromkeys(starts + [max(l - max(_gap(rng, n), 1), 0) for _ in range(more)]))
             state["it"] += len(starts) + len(ends) - 1
             if search:
-                cand = grow_search(model, a, seq, k, n - 1 - k + grow, _SEARCH_WIDTH)
+                cand = grow_search(model, a, seq, k, n - 1 - k + grow, _SEARCH_WIDTH,
+                                   None if time_limit is None else t0 + time_limit, cancel)
             elif len(ends) > 1:
                 cand = _siblings(model, paths, a, seq, k, ends)
             elif len(starts) > 1:
@@ -739,8 +745,10 @@ def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, p
                 state["last_report"] = elapsed
                 # Stages share the bar; the clock and the budget are the whole run's.
                 done = (state["stage"] + float(np.mean(np.minimum(fails[group], patience))) / patience)
+                # An improvement resets the failed tries, but the bar never goes back.
                 frac = max(done / state["stages"], elapsed / time_limit if time_limit else 0.0,
-                           state["it"] / max_iterations if max_iterations else 0.0)
+                           state["it"] / max_iterations if max_iterations else 0.0, state["frac"])
+                state["frac"] = frac
                 shown = total if joint else history[-1][2]
                 report(progress, frac, f"iteration {state['it']}, cost {shown:.4g}")
         a += 1

@@ -5,6 +5,7 @@ import copy
 import json
 import os
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -13,10 +14,10 @@ from numpy.testing import assert_allclose
 
 from core.control_costs import (Batch, CostModel, footage_motion, jump_spacing, jump_stats, path_tightest_turn,
                                 typical_jump_cost)
-from core.errors import VideoSpritesError
+from core.errors import Cancelled, VideoSpritesError
 from core.library import load_library
 from core.library_writer import LibraryWriter
-from core.optimize import ApproxPaths, _move, candidates, part_batch, random_sequence
+from core.optimize import ApproxPaths, _move, candidates, grow_search, part_batch, random_sequence
 from core.shortest_paths import TransitionGraph, load_or_compute_paths
 from core.solution import Solution, solution_dict, solve_animation
 from core.spec import parse_spec
@@ -220,3 +221,14 @@ def test_growing_moves_lengthen_the_free_end(motion, fixed):
         assert all((t == seq[5:]).all() for t in tails)  # the end stays, the start grows
     cand = candidates(model, paths, 0, seq, kind, k, l, grow=500)
     assert cand is None or (cand[1] == 100).all()  # never past max_length (rows that hit a dead end drop out)
+
+
+def test_grow_search_keeps_the_time_limit_and_hears_a_cancel(motion):
+    model = _motion_model(motion, [[0.0, 0.0], [0.6, 0.0]], length=20, max_length=200)
+    seq = random_sequence(model.models[0], 20, np.random.default_rng(2))
+    model.set_sequence(0, seq)
+    rows, lengths, head = grow_search(model, 0, seq, 5, 40, width=8)
+    assert head == 5 and (lengths == 41).all() and (rows[:, 0] == seq[5]).all()
+    assert grow_search(model, 0, seq, 5, 40, width=8, deadline=time.monotonic() - 1) is None
+    with pytest.raises(Cancelled):
+        grow_search(model, 0, seq, 5, 40, width=8, cancel=lambda: True)
