@@ -1,10 +1,14 @@
-"""Benchmark: the anti-collision term for many actors, spatial hash vs all pairs.
+"""Benchmark: the anti-collision term, for many actors and for two.
 
 Scene (f)'s 64 actors on random walks through a procedural library; one actor's
 batch of candidate rows is scored against the other 63. Prints milliseconds per
 call of :meth:`core.control_costs.CollisionTerm.frame_costs` (a spatial hash on
 frame and cell) and of the all-pairs sum it replaced (every other actor at every
 step, as a dense numpy array), and their ratio; checks that both agree.
+
+Then scene (c)'s two actors, started 0.4 m apart so that they crowd: the
+per-frame lookup the term uses for a few others against the spatial hash it
+used before for any number, same rows, with their ratio and agreement.
 
 Usage::
 
@@ -23,12 +27,13 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests", "core"))
 
 import numpy as np  # noqa: E402
 
+import core.control_costs as cc  # noqa: E402
 from core.control_costs import Batch, CostModel  # noqa: E402
 from core.optimize import random_sequence  # noqa: E402
 from core.shortest_paths import TransitionGraph  # noqa: E402
 from core.spec import parse_spec  # noqa: E402
 from core.transition_store import load_transitions  # noqa: E402
-from motion_library import make_motion_library, scene_f  # noqa: E402
+from motion_library import make_motion_library, scene_c, scene_f  # noqa: E402
 
 
 def all_pairs(term, a, batch, world):
@@ -50,6 +55,20 @@ def timed(fn, repeat):
     return (time.perf_counter() - t) / repeat * 1e3, out
 
 
+def collision_setup(spec_dict, lib, rows, length):
+    """A cost model on random walks, one actor's batch of random rows, and its collision term."""
+    spec = parse_spec(spec_dict, fps=lib.fps, library_count=1, library_tags=[set(lib.tags)], seed=0)
+    costs, _ = load_transitions(lib)
+    model = CostModel(spec, [lib], [TransitionGraph(costs)])
+    rng = np.random.default_rng(0)
+    for a, m in enumerate(model.models):
+        model.set_sequence(a, random_sequence(m, length, rng))
+    m0 = model.models[0]
+    seqs = np.stack([random_sequence(m0, length, rng) for _ in range(rows)])
+    batch = Batch(m0, seqs, np.full(rows, length, np.int64))
+    return model, batch, [t for t in model.terms if t.kind == "collision"][0]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--side", type=int, default=8)
@@ -58,24 +77,28 @@ def main():
     ap.add_argument("--repeat", type=int, default=20)
     args = ap.parse_args()
     path = os.path.join(tempfile.gettempdir(), "video_sprites_bench", "collision_lib")
+    os.makedirs(os.path.dirname(path), exist_ok=True)
     lib = make_motion_library(path, 3000, seed=2)
-    spec = parse_spec(scene_f(side=args.side, frames=args.length - 20), fps=lib.fps, library_count=1,
-                      library_tags=[set(lib.tags)], seed=0)
-    costs, _ = load_transitions(lib)
-    model = CostModel(spec, [lib], [TransitionGraph(costs)])
-    rng = np.random.default_rng(0)
-    for a, m in enumerate(model.models):
-        model.set_sequence(a, random_sequence(m, args.length, rng))
-    m0 = model.models[0]
-    rows = np.stack([random_sequence(m0, args.length, rng) for _ in range(args.rows)])
-    batch = Batch(m0, rows, np.full(args.rows, args.length, np.int64))
-    term = [t for t in model.terms if t.kind == "collision"][0]
+    model, batch, term = collision_setup(scene_f(side=args.side, frames=args.length - 20), lib, args.rows,
+                                         args.length)
     t_hash, (_, got) = timed(lambda: term.frame_costs(0, batch, model.world), args.repeat)
     t_all, want = timed(lambda: all_pairs(term, 0, batch, model.world), args.repeat)
     err = float(np.abs(got - want).max())
     print(f"{args.side ** 2} actors, {args.rows} rows x {args.length} steps against {args.side ** 2 - 1} others: "
           f"hash {t_hash:.2f} ms, all pairs {t_all:.2f} ms, ratio {t_all / t_hash:.1f}x; "
           f"penalised steps {int((want > 0).sum())}, largest difference {err:.2e}")
+
+    model, batch, term = collision_setup(scene_c(half=0.2), lib, args.rows, args.length)
+    t_direct, (_, got) = timed(lambda: term.frame_costs(0, batch, model.world), args.repeat)
+    keep, cc._DIRECT_MEMBERS = cc._DIRECT_MEMBERS, 0  # the hash, as for any number of members
+    try:
+        t_hash, (_, want) = timed(lambda: term.frame_costs(0, batch, model.world), args.repeat)
+    finally:
+        cc._DIRECT_MEMBERS = keep
+    err = float(np.abs(got - want).max())
+    print(f"2 actors, {args.rows} rows x {args.length} steps against 1 other: per-frame lookup {t_direct:.2f} ms, "
+          f"hash {t_hash:.2f} ms, ratio {t_hash / t_direct:.1f}x; penalised steps {int((want > 0).sum())}, "
+          f"largest difference {err:.2e}")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 ``openfield_mouse.mp4`` (all 2,330 frames, mirrored: 4,660 sprites, 1 mm per
 pixel, a top-down open field about 0.51 x 0.37 m) with its default
-transitions. The scenes are placed in the arena the footage shows (the box of
+transitions; ``--turns 4`` adds quarter-turned copies (18,640 sprites). The scenes are placed in the arena the footage shows (the box of
 its ground positions):
 
 - (a) a circle about the arena's centre, radius 0.3 of its smaller extent,
@@ -21,7 +21,7 @@ Needs ``../shared/footage``. The library is extracted once into ``--cache``
 (default ``/tmp/vs13s/mouse``) and reused; ``--library`` uses one made before.
 
 Run: ``nice -n 10 .venv/bin/python bench/bench_mouse_scenes.py [--scenes abc] [--time-limit 60]
-[--distance-scale 1]``
+[--distance-scale 1] [--turns 4]``
 """
 
 import argparse
@@ -43,15 +43,19 @@ from core.transition_store import load_transitions  # noqa: E402
 from mouse_scenes import FOOTAGE, arena, mouse_scene_a, mouse_scene_b, mouse_scene_c  # noqa: E402
 
 
-def mouse_library(folder):
+def mouse_library(folder, turns=1):
     """The mouse library in ``folder`` (extracted and given transitions once)."""
     from core.extract import ExtractOptions, extract
     from core.transitions import find_transitions
     if not os.path.isfile(os.path.join(folder, "manifest.json")):
         t = time.perf_counter()
-        extract(os.path.join(FOOTAGE, "openfield_mouse.mp4"), folder, options=ExtractOptions(mirror=True))
+        extract(os.path.join(FOOTAGE, "openfield_mouse.mp4"), folder,
+                options=ExtractOptions(mirror=True, turns=turns))
         print(f"extracted the mouse in {time.perf_counter() - t:.1f} s")
     lib = load_library(folder)
+    if lib.manifest.get("turns", 1) != turns:
+        sys.exit(f"{folder} holds a library with {lib.manifest.get('turns', 1)} turns, not {turns}: "
+                 "give another --cache")
     if not os.path.isfile(os.path.join(lib.transitions_dir, "transitions.json")):
         t = time.perf_counter()
         find_transitions(lib)
@@ -93,7 +97,10 @@ def report(name, lib, sol, wall, typical):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cache", default="/tmp/vs13s/mouse", help="folder of the mouse library")
+    ap.add_argument("--cache", help="folder of the mouse library (default /tmp/vs13s/mouse, "
+                                    "/tmp/vs13s/mouse_turns4 with --turns 4)")
+    ap.add_argument("--turns", type=int, choices=(1, 2, 4), default=1,
+                    help="turned copies of every sprite (4: quarter turns, as ExtractOptions.turns)")
     ap.add_argument("--scenes", default="abc")
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve")
     ap.add_argument("--seed", type=int, default=1)
@@ -102,7 +109,8 @@ def main():
     args = ap.parse_args()
     if not os.path.isdir(FOOTAGE):
         sys.exit(f"footage not found at {FOOTAGE}")
-    lib = mouse_library(args.cache)
+    cache = args.cache or "/tmp/vs13s/mouse" + ("" if args.turns == 1 else f"_turns{args.turns}")
+    lib = mouse_library(cache, args.turns)
     costs, _ = load_transitions(lib)
     coo = costs.tocoo()
     nat = np.asarray(lib.successor)[coo.row] == coo.col

@@ -50,6 +50,9 @@ def polyline_distance(points, polyline):
 
 
 _FAR = np.iinfo(np.int64).max // 4
+# Up to this many other members, a collision looks each one up at the step's frame;
+# beyond, a spatial hash keeps the work to the neighbours actually near.
+_DIRECT_MEMBERS = 4
 # Collision hash keys: frame, then cell column and row (cells of side 2 d_min; 2**20
 # cells either way of the origin is 400 km at d_min 0.2 m).
 _KEY_OFF = 1 << 20
@@ -853,11 +856,12 @@ class CollisionTerm(_Term):
     def frame_costs(self, a, batch, world, cache=None):
         """Penalty per candidate step from every other member within ``d_min`` at that frame.
 
-        A spatial hash on (frame, cell of side ``2 d_min``): the present steps of
-        the other members whose bounding boxes come within reach, sorted by key;
-        each candidate step looks in the 2 x 2 cells its ``d_min`` disc can touch.
-        Work grows with the candidate steps and the neighbours actually found,
-        not with the number of members.
+        With a few other members, each is looked up at the step's frame. With
+        more, a spatial hash on (frame, cell of side ``2 d_min``): the present
+        steps of the other members whose bounding boxes come within reach, sorted
+        by key; each candidate step looks in the 2 x 2 cells its ``d_min`` disc
+        can touch. Work then grows with the candidate steps and the neighbours
+        actually found, not with the number of members.
         """
         out = np.zeros((batch.size, batch.width))
         others = self.members[self.members != a]
@@ -866,6 +870,9 @@ class CollisionTerm(_Term):
         if not inside.any() or others.size == 0:
             return batch.frames, out
         dmin = self.spec.d_min
+        if others.size <= _DIRECT_MEMBERS:
+            pen = self._direct(world, others, np.clip(gi, 0, world.span - 1), batch.p, dmin)
+            return batch.frames, self.spec.strength * np.where(inside, pen, 0.0)
         q = batch.p[inside]
         lo, hi = q.min(axis=0) - dmin, q.max(axis=0) + dmin
         f0, f1 = batch.frames[inside].min(), batch.frames[inside].max()
@@ -893,6 +900,19 @@ class CollisionTerm(_Term):
             pen = np.bincount(rows, np.maximum(dmin - d, 0.0), minlength=len(q))
         out[inside] = pen
         return batch.frames, self.spec.strength * out
+
+    @staticmethod
+    def _direct(world, others, g, q, dmin):
+        """Penalties of steps at timeline indices ``g``, positions ``q``, from each of a few ``others``.
+
+        An actor stands at one place per frame, so with few others looking each
+        one up at the step's frame is cheaper than hashing their tracks.
+        """
+        pen = np.zeros(g.shape)
+        for o in others:
+            d = np.hypot(q[..., 0] - world.p[o, g, 0], q[..., 1] - world.p[o, g, 1])
+            pen += np.where(world.present[o, g], np.maximum(dmin - d, 0.0), 0.0)
+        return pen
 
     def _hash(self, world, others):
         """Sorted hash keys and positions of the present steps of ``others``."""

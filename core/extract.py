@@ -97,6 +97,13 @@ class ExtractOptions:
     smooth : float
         Standard deviation, in frames, of the smoothing of each run's ground
         track (0: positions exactly as measured).
+    turns : {1, 2, 4}
+        A view from above only: 4 adds copies of every sprite turned by 90,
+        180 and 270 degrees about its ground point, with its motion (2: the
+        half turn). Seen from straight above and lit from above, a turned
+        animal looks like the same animal heading another way, as a mirrored
+        one does (the paper's argument for mirroring), and footage that rarely
+        heads one way gets runs that do. Quarter turns make the raster square.
     """
 
     key: str = "auto"
@@ -119,6 +126,7 @@ class ExtractOptions:
     start: int = 0
     stop: int = None
     smooth: float = 6.0
+    turns: int = 1
 
     def validate(self):
         if self.key not in ("auto", "chroma", "difference", "alpha"):
@@ -159,6 +167,10 @@ class ExtractOptions:
                                     "--known-length instead")
         if self.smooth < 0:
             raise VideoSpritesError("smooth must not be negative")
+        if self.turns not in (1, 2, 4):
+            raise VideoSpritesError(f"turns must be 1 (none), 2 (half turn) or 4 (quarter turns), got {self.turns}")
+        if self.turns > 1 and self.camera_model == "side":
+            raise VideoSpritesError("turned copies need a view from above; a side view's subject stands upright")
         if self.start < 0 or (self.stop is not None and self.stop <= self.start):
             raise VideoSpritesError(f"frame range {self.start}:{self.stop} is empty")
         if self.key_colour is not None and (len(self.key_colour) != 3 or
@@ -208,6 +220,11 @@ class ExtractResult:
             text += "; the camera moves and registration is off: positions follow the camera"
         return text
 
+    @property
+    def copies(self):
+        """Sprites in a library per kept frame: turned and mirrored copies included."""
+        return int(self.params.get("turns", 1)) * (2 if self.params.get("mirror") else 1)
+
     def summary(self):
         """Human-readable lines."""
         lines = [f"key: {self.key} ({self.key_reason})", self.camera_line(),
@@ -216,7 +233,8 @@ class ExtractResult:
                  f"{self.raster['metres_per_pixel'] * 1000:.2f} mm/px"]
         for path, kept, dropped in zip(self.libraries, self.kept, self.dropped):
             why = ", ".join(f"{n} {r}" for r, n in dropped.items() if n) or "none"
-            lines.append(f"{path}: {kept} sprites; dropped: {why}")
+            copies = f" ({kept * self.copies} with turned and mirrored copies)" if self.copies > 1 else ""
+            lines.append(f"{path}: {kept} sprites{copies}; dropped: {why}")
         return lines
 
 
@@ -293,6 +311,8 @@ def _fit_raster(camera, samples, model, opts, min_area):
         mpp = max(min(mpps), total_m / 256.0)
     H = int(np.ceil(total_m / mpp))
     W = int(np.ceil(width / mpp / 2.0)) * 2
+    if camera.model == "topdown" and opts.turns == 4:
+        H = W = max(W, H + H % 2)  # a quarter turn maps the raster onto itself
     gr = H // 2 if camera.model == "topdown" else int(round(h_above / mpp))
     return Raster(max(W, 2), max(H, 2), float(mpp), min(gr, H - 1)), areas, most
 
@@ -715,6 +735,10 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     else:
         cam_info = {"model": camera.model, "reason": "a camera file was given",
                     "metres_per_pixel": getattr(camera, "metres_per_pixel", None), "scale_from": "camera file"}
+    if opts.turns > 1 and camera.model != "topdown":
+        raise VideoSpritesError(f"{clip.path}: turned copies need a view from above, but the footage is read as a "
+                                f"{camera.model} view ({cam_info.get('reason')}); leave out the turns, or give "
+                                "camera model topdown if it is seen from above")
     moving = bool(model.local)
     cam_info["moving"] = moving
     cam_info["background_shift_px_per_4_frames"] = motion
@@ -848,7 +872,7 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
             if len(w) == 0:
                 why = ", ".join(f"{n} {r}" for r, n in dropped[k].items() if n)
                 raise VideoSpritesError(f"{clip.path}: no usable frames for {dests[k]} ({why})")
-        report(progress, 0.98, "mirroring" if opts.mirror else "writing")
+        report(progress, 0.98, "turning" if opts.turns > 1 else "mirroring" if opts.mirror else "writing")
         kept = [len(w) for w in writers]
         # The temporal median is the plate only for a still camera; a moving one has none.
         plate = (model.background if model.background is not None and not model.local and registrar is None
@@ -865,6 +889,7 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
         for k, w in enumerate(writers):
             right = camera.right_on_ground(w.grounds)
             w.finish(mirror=opts.mirror, camera_right=right, smooth=opts.smooth, background=plate,
+                     turns=opts.turns,
                      extra_manifest={"extraction": {"frames_read": frames_read, "kept": kept[k],
                                                     "dropped": dropped[k]},
                                      "camera_model": cam_info})

@@ -126,15 +126,23 @@ class LibraryWriter:
         self._breaks.append(bool(new_run))
 
     def finish(self, mirror=False, camera_right=(1.0, 0.0), tags=None, extra_manifest=None, smooth=0.0,
-               background=None):
-        """Derive successors and displacements, mirror, and write the manifest.
+               background=None, turns=1):
+        """Derive successors and displacements, turn, mirror, and write the manifest.
 
         The library is renamed into place when the ``with`` block ends.
 
         Parameters
         ----------
         mirror : bool
-            Append a horizontally mirrored copy of every sprite.
+            Append a horizontally mirrored copy of every sprite (turned copies too).
+        turns : {1, 2, 4}
+            For a view from above: with 4, append copies of every sprite turned
+            by 90, 180 and 270 degrees counter-clockwise about its ground point,
+            its displacement and its ground position (about the centre of the
+            ground positions' box) turned with it; with 2, the half turn only.
+            Quarter turns need a square raster. Sprites are laid out turn by
+            turn (``k * n + i`` is sprite ``i`` turned ``k`` times), the
+            mirrored copies after all of them.
         camera_right : array_like (2,) or (N, 2)
             Ground direction of the image horizontal (see :func:`mirror_displacement`).
         tags : dict, optional
@@ -176,17 +184,36 @@ class LibraryWriter:
         pred = predecessors(succ)
         tail = ~has & (pred >= 0)
         disp[tail] = disp[pred[tail]]
-        mirrored = np.zeros(n, bool)
-        if mirror and n:
-            self._append_mirrored(n)
-            right = np.asarray(camera_right, float)
-            right = right if right.ndim == 1 else right.reshape(n, 2)
+        turns = int(turns)
+        if turns not in (1, 2, 4):
+            raise ValueError(f"turns must be 1, 2 or 4, got {turns}")
+        if turns == 4 and self.raster["width"] != self.raster["height"]:
+            raise ValueError("quarter turns need a square raster, got "
+                             f"{self.raster['width']}x{self.raster['height']}")
+        right = np.asarray(camera_right, float)
+        right = right if right.ndim == 1 else right.reshape(n, 2)
+        if turns > 1 and n:
+            self._append_turned(n, turns)
+            centre = (ground.min(axis=0) + ground.max(axis=0)) / 2
+            angles = 2 * np.pi * np.arange(turns) / turns
+            rot = np.stack([np.stack([np.cos(angles), -np.sin(angles)], -1),
+                            np.stack([np.sin(angles), np.cos(angles)], -1)], -2)   # (turns, 2, 2)
+            disp = np.concatenate([disp @ r.T for r in rot])
+            ground = np.concatenate([(ground - centre) @ r.T + centre for r in rot])
+            size = np.concatenate([size if k % 2 == 0 or turns == 2 else size[:, ::-1] for k in range(turns)])
+            frames = np.tile(frames, turns)
+            succ = np.concatenate([np.where(succ >= 0, succ + k * n, -1) for k in range(turns)])
+            right = right if right.ndim == 1 else np.tile(right, (turns, 1))
+        m = len(frames)
+        mirrored = np.zeros(m, bool)
+        if mirror and m:
+            self._append_mirrored(m)
             disp = np.concatenate([disp, mirror_displacement(disp, right)])
             ground = np.concatenate([ground, ground])
             size = np.concatenate([size, size])
             frames = np.concatenate([frames, frames])
-            succ = np.concatenate([succ, np.where(succ >= 0, succ + n, -1)])
-            mirrored = np.concatenate([mirrored, np.ones(n, bool)])
+            succ = np.concatenate([succ, np.where(succ >= 0, succ + m, -1)])
+            mirrored = np.concatenate([mirrored, np.ones(m, bool)])
         self._rgba.close()
         self._shadow.close()
         total = len(frames)
@@ -200,8 +227,8 @@ class LibraryWriter:
         if tags:
             full = {}
             for k, v in tags.items():
-                v = [int(i) for i in v]
-                full[k] = v + ([i + n for i in v] if mirror else [])
+                v = [int(i) + j * n for j in range(turns if n else 1) for i in v]
+                full[k] = v + ([i + m for i in v] if mirror else [])
             save_tags(self.tmp, full)
         if background is not None:
             plate = np.clip(np.asarray(background, np.float32) + 0.5, 0, 255).astype(np.uint8) \
@@ -210,7 +237,7 @@ class LibraryWriter:
                 raise OSError(f"writing {BACKGROUND_PNG} in {self.tmp} failed")
         manifest = {
             "format": FORMAT, "version": FORMAT_VERSION, "count": int(total),
-            "count_original": int(n), "mirrored": bool(mirror and n),
+            "count_original": int(n), "mirrored": bool(mirror and n), "turns": turns if n else 1,
             "fps": self.fps, "raster": self.raster, "source": self.source,
             "params": self.params, "camera": self.camera,
             "arrays": {name: name + ".npy" for name in ["rgba", "shadow", *arrays]},
@@ -220,12 +247,33 @@ class LibraryWriter:
         atomic_write_json(os.path.join(self.tmp, "manifest.json"), manifest)
         self._finished = True
 
+    def _append_turned(self, n, turns, block=256):
+        h, w = int(self.raster["height"]), int(self.raster["width"])
+        # np.rot90 turns about the raster's centre; the ground point (column w / 2,
+        # row ground_row) lands a pixel or so off it: rolled back onto it.
+        mark = np.zeros((h, w), bool)
+        mark[int(self.raster["ground_row"]), w // 2] = True
+        for k in range(1, turns):
+            q = k * 4 // turns
+            landed = np.unravel_index(np.argmax(np.rot90(mark, q)), (h, w))
+            shift = (int(self.raster["ground_row"]) - landed[0], w // 2 - landed[1])
+            for writer in (self._rgba, self._shadow):
+                mm = self._rows(writer, n)
+                for s in range(0, n, block):
+                    turned = np.rot90(mm[s:s + block], q, axes=(1, 2))
+                    writer.append(np.ascontiguousarray(np.roll(turned, shift, axis=(1, 2))))
+                del mm
+
+    @staticmethod
+    def _rows(writer, n):
+        """The first ``n`` rows written so far, memory-mapped read-only."""
+        writer._fh.flush()
+        # The header still says 0 rows until close(): map the rows by hand.
+        return np.memmap(writer.path, dtype=writer.dtype, mode="r", offset=128, shape=(n,) + writer.row_shape)
+
     def _append_mirrored(self, n, block=256):
         for writer in (self._rgba, self._shadow):
-            writer._fh.flush()
-            # The header still says 0 rows until close(): map the rows by hand.
-            mm = np.memmap(writer.path, dtype=writer.dtype, mode="r", offset=128,
-                           shape=(n,) + writer.row_shape)
+            mm = self._rows(writer, n)
             for s in range(0, n, block):
                 writer.append(np.ascontiguousarray(mm[s:s + block, :, ::-1]))
             del mm

@@ -458,8 +458,7 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
         check_cancel(cancel)
         report(progress, 0.95, "writing")
         save_transitions(lib.path, costs, info)
-        write_structure_png(lib.path, costs, successor, lib.manifest.get("count_original")
-                            if lib.manifest.get("mirrored") else None)
+        write_structure_png(lib.path, costs, successor, len(lib) // 2 if lib.manifest.get("mirrored") else None)
         written = True
     report(progress, 1.0, "done")
     return TransitionResult(costs, clf, stats, info, written)

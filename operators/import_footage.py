@@ -88,6 +88,12 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
     ))
     mirror: BoolProperty(name="Mirror", default=True,
                          description="Add a mirrored copy of every sprite (doubles the data)")
+    turns: EnumProperty(name="Turns", default="1", items=(
+        ("1", "None", "Sprites as recorded"),
+        ("2", "Half Turn", "Seen from above: add every sprite turned by 180 degrees, with its motion"),
+        ("4", "Quarter Turns", "Seen from above: add every sprite turned by 90, 180 and 270 degrees, with its "
+                               "motion (four times the data; footage that rarely heads one way gets runs that do)"),
+    ))
     camera_file: StringProperty(name="Camera", subtype="FILE_PATH",
                                 description="Ground-calibrated CAMERA.json; empty means an uncalibrated view "
                                             "(Camera Model)")
@@ -127,7 +133,7 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
     def draw(self, context):
         layout = self.layout
         layout.use_property_split = True
-        for name in ("image_sequence", "key", "mirror", "camera_file", "camera_model", "scale", "known_length",
+        for name in ("image_sequence", "key", "mirror", "turns", "camera_file", "camera_model", "scale", "known_length",
                      "between", "subject_height", "register", "subjects", "min_motion", "library_dir",
                      "overwrite"):
             layout.prop(self, name)
@@ -163,7 +169,7 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
         dest = os.path.join(folder, stem + ".sprites")
         camera = bpy.path.abspath(self.camera_file) if self.camera_file else None
         uncalibrated = camera is None
-        options = ExtractOptions(key=self.key, mirror=self.mirror, subjects=self.subjects,
+        options = ExtractOptions(key=self.key, mirror=self.mirror, turns=int(self.turns), subjects=self.subjects,
                                  min_motion=self.min_motion, register=self.register,
                                  camera_model=self.camera_model if uncalibrated else "auto",
                                  scale=self.scale if uncalibrated and self.scale > 0 else None,
@@ -199,8 +205,7 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
 
     def finish(self, context, result):
         scene = context.scene
-        mirrored = 2 if result.params.get("mirror") else 1
-        counts = [kept * mirrored for kept in result.kept]
+        counts = [kept * result.copies for kept in result.kept]
         for path, count in zip(result.libraries, counts):
             add_library(scene, path, count=count)
         # add_library makes the row it wrote active, also a row listed before; the first subject's it is.

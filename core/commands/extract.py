@@ -29,6 +29,9 @@ def add_arguments(p):
                         "images), or auto (decide from the footage; default)")
     p.add_argument("--key-colour", metavar="RGB", help="chroma-key colour, R,G,B or hex (default: estimated)")
     p.add_argument("--mirror", action="store_true", help="add a mirrored copy of every sprite")
+    p.add_argument("--turns", type=int, choices=(1, 2, 4), default=1,
+                   help="seen from above: 4 adds copies of every sprite turned by 90, 180 and 270 degrees with "
+                        "their motion, 2 the half turn (default 1: none)")
     p.add_argument("--camera", metavar="CAMERA.json",
                    help="ground-calibrated camera (see 'calibrate'); default: an uncalibrated view "
                         "(--camera-model)")
@@ -89,7 +92,7 @@ def run(args):
                           raster_height=args.raster_height, scale=args.scale, fps=args.fps, smooth=args.smooth,
                           camera_model=args.camera_model, known_length=args.known_length,
                           between=_between(args.between), subject_height=args.subject_height,
-                          register=args.register)
+                          register=args.register, turns=args.turns)
     result = extract(args.footage, args.output, camera=args.camera, options=opts, overwrite=args.overwrite,
                      progress=None if args.quiet else TextProgress())
     for line in result.summary():

@@ -107,16 +107,18 @@ def test_import_footage_greyed_out_while_a_job_runs(addon):
     assert bpy.ops.video_sprites.import_footage.poll()
 
 
-def test_import_footage_camera_model_and_known_length(addon, clip, tmp_path):
+def test_import_footage_camera_model_known_length_and_turns(addon, clip, tmp_path):
     import json
 
     libdir = tmp_path / "libs"
     assert bpy.ops.video_sprites.import_footage(filepath=str(clip), library_dir=str(libdir), mirror=False,
-                                                camera_model="topdown", known_length=0.4,
+                                                camera_model="topdown", known_length=0.4, turns="4",
                                                 between=(0.0, 0.0, 200.0, 0.0)) == {"FINISHED"}
     item = bpy.context.scene.video_sprites.libraries[0]
     with open(os.path.join(bpy.path.abspath(item.path), "manifest.json"), encoding="utf-8") as fh:
         manifest = json.load(fh)
+    # quarter-turned copies: the row counts them
+    assert manifest["turns"] == 4 and item.count == manifest["count"] == 4 * manifest["count_original"] > 0
     cm = manifest["camera_model"]
     assert cm["model"] == "topdown"
     assert cm["scale_from"] == "known length 0.4 m over 200.0 px"

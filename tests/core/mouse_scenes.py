@@ -23,8 +23,9 @@ FOOTAGE = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".
 
 
 def arena(lib):
-    """``(lo, hi)``: the box of the footage's ground positions, metres."""
-    g = np.asarray(lib.ground, np.float64)[~np.asarray(lib.mirrored, bool)]
+    """``(lo, hi)``: the box of the footage's ground positions, metres (turned and mirrored copies left out)."""
+    n = int(lib.manifest.get("count_original", len(lib)))
+    g = np.asarray(lib.ground, np.float64)[:n]  # the sprites as recorded come first
     return g.min(axis=0), g.max(axis=0)
 
 

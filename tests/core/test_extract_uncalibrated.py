@@ -13,6 +13,7 @@ from core.camera import Camera, FrameRegistrar, load_camera
 from core.errors import VideoSpritesError
 from core.extract import ExtractOptions, extract
 from core.library import load_library
+from core.library_writer import LibraryWriter
 from core.synth import render_topdown
 
 sys.path.insert(0, os.path.dirname(__file__))
@@ -326,3 +327,70 @@ def test_cli_prints_the_scale_used(static_clip, tmp_path):
     assert "camera: top-down, 1.250 mm/px (known length 0.4 m over 320.0 px)" in r.stdout
     r = subprocess.run(cmd[:-2] + ["--between", "0,120,320"], capture_output=True, text=True, cwd=str(repo))
     assert r.returncode == 1 and "--between '0,120,320'" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+# -- turned copies (issue 13) -------------------------------------------------
+
+def test_quarter_turns_give_every_heading_from_above(static_clip, tmp_path):
+    folder, _ = static_clip
+    res = extract(str(folder), str(tmp_path / "t"), options=ExtractOptions(known_length=0.40, between=ARENA,
+                                                                            mirror=True, turns=4, stop=40))
+    lib = load_library(tmp_path / "t")
+    n = res.kept[0]
+    assert len(lib) == 8 * n and res.copies == 8 and lib.manifest["turns"] == 4
+    assert f"({8 * n} with turned and mirrored copies)" in " ".join(res.summary())
+    w, h, gr = lib.raster["width"], lib.raster["height"], lib.raster["ground_row"]
+    assert w == h and gr == h // 2
+    d = np.asarray(lib.displacement, np.float64)
+    # copy k of sprite i (k * n + i) moves as sprite i turned k quarter turns counter-clockwise
+    np.testing.assert_allclose(d[n:2 * n], np.stack([-d[:n, 1], d[:n, 0]], 1), atol=1e-6)
+    np.testing.assert_allclose(d[2 * n:3 * n], -d[:n], atol=1e-6)
+    np.testing.assert_allclose(d[3 * n:4 * n], np.stack([d[:n, 1], -d[:n, 0]], 1), atol=1e-6)
+    # ... and looks it: the image turned about the ground point, which stays on the raster's centre
+    a = np.asarray(lib.rgba[:n, ..., 3])
+    off = h - 1 - 2 * gr  # np.rot90 turns about the raster's centre, half a pixel from the ground point
+    for k, shift in ((1, (-off, 0)), (2, (-off, -off)), (3, (0, -off))):
+        turned = np.roll(np.rot90(a, k, axes=(1, 2)), shift, axis=(1, 2))
+        np.testing.assert_array_equal(np.asarray(lib.rgba[k * n:(k + 1) * n, ..., 3]), turned)
+        # the subject keeps its distance from the ground point
+        ys, xs = np.nonzero(np.asarray(lib.rgba[k * n, ..., 3]) > 128)
+        y0, x0 = np.nonzero(a[0] > 128)
+        assert abs(np.hypot(ys - gr, xs - w // 2).mean() - np.hypot(y0 - gr, x0 - w // 2).mean()) < 0.5
+    s = np.asarray(lib.successor)
+    for k in range(8):  # runs stay inside their copy
+        own = s[k * n:(k + 1) * n]
+        assert np.all((own[own >= 0] >= k * n) & (own[own >= 0] < (k + 1) * n))
+    assert lib.mirrored[4 * n:].all() and not lib.mirrored[:4 * n].any()
+
+
+def test_turns_refuse_a_side_view_and_write_nothing(tmp_path):
+    with pytest.raises(VideoSpritesError, match="turns must be 1"):
+        ExtractOptions(turns=3).validate()
+    with pytest.raises(VideoSpritesError, match="side view"):
+        ExtractOptions(turns=4, camera_model="side").validate()
+    _side_clip(tmp_path / "side")
+    with pytest.raises(VideoSpritesError, match="need a view from above.*side view"):
+        extract(str(tmp_path / "side"), str(tmp_path / "lib"), options=ExtractOptions(turns=2))
+    assert not (tmp_path / "lib").exists()
+
+
+def test_turned_copies_share_tags_and_need_a_square_raster(tmp_path):
+    raster = {"width": 6, "height": 6, "metres_per_pixel": 0.01, "ground_row": 3}
+    with LibraryWriter(str(tmp_path / "lib"), raster, 30.0, {"path": "t"}, {}) as w:
+        for t in range(5):
+            img = np.zeros((6, 6, 4), np.uint8)
+            img[3, 3:5] = 255  # the ground pixel and the one east of it
+            w.add(img, np.zeros((6, 6), np.uint8), (0.02 * t, 0.0), (0.02, 0.01), t)
+        w.finish(turns=4, mirror=True, tags={"still": [4]})
+    lib = load_library(tmp_path / "lib")
+    assert np.asarray(lib.tags["still"]).tolist() == [4, 9, 14, 19, 24, 29, 34, 39]
+    # the pixel east of the ground point turns north, west and south of it; the ground pixel stays
+    for k, (r, c) in enumerate([(3, 4), (2, 3), (3, 2), (4, 3)]):
+        lit = np.argwhere(np.asarray(lib.rgba[5 * k, ..., 3]) == 255).tolist()
+        assert sorted(lit) == sorted([[3, 3], [r, c]]), (k, lit)
+    np.testing.assert_allclose(np.asarray(lib.size)[5], [0.01, 0.02])  # a quarter turn swaps width and depth
+    with pytest.raises(ValueError, match="square raster"):
+        with LibraryWriter(str(tmp_path / "lib2"), dict(raster, width=8), 30.0, {"path": "t"}, {}) as w:
+            w.add(np.zeros((6, 8, 4), np.uint8), np.zeros((6, 8), np.uint8), (0.0, 0.0), (0.02, 0.01), 0)
+            w.finish(turns=4)
+    assert not (tmp_path / "lib2").exists()

@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse as sp
 from numpy.testing import assert_allclose, assert_array_equal
 
-from core.control_costs import Batch, CostModel, polyline_distance
+from core.control_costs import _DIRECT_MEMBERS, Batch, CostModel, polyline_distance
 from core.library import load_library
 from core.library_writer import LibraryWriter
 from core.motion import held_index, positions, step_frames
@@ -146,16 +146,19 @@ def test_collision_cost_and_unmet_pairs(tiny):
     assert_allclose(model.actor_costs(0, model.world.batches[0])[0] - 0.0, want)
 
 
-def test_collision_hash_matches_every_pair(motion):
-    # Twelve actors crowded in one square metre, 40 candidate rows of one of them:
-    # the spatial hash must find exactly the penalties of the all-pairs sum.
+@pytest.mark.parametrize("members", [4, 12])
+def test_collision_penalties_match_every_pair(motion, members):
+    # Actors crowded in one square metre, 40 candidate rows of one of them: the
+    # per-frame lookup (few others) and the spatial hash (many) must both find
+    # exactly the penalties of the all-pairs sum.
+    assert (members - 1 <= _DIRECT_MEMBERS) == (members == 4)
     rng = np.random.default_rng(3)
     actors = [{"name": f"a{i}", "start": rng.uniform(-0.5, 0.5, 2).tolist(), "length": 40, "start_frame": i}
-              for i in range(12)]
+              for i in range(members)]
     data = {"actors": actors, "constraints": [{"type": "collision", "group": "all", "d_min": 0.3,
                                                "strength": 7}]}
     model = model_for(motion, data)
-    for a in range(12):
+    for a in range(members):
         model.set_sequence(a, random_sequence(model.models[a], 40, rng))
     seqs = np.stack([random_sequence(model.models[0], 40, rng) for _ in range(40)])
     lengths = rng.integers(10, 41, 40)
