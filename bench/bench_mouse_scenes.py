@@ -21,7 +21,7 @@ Needs ``../shared/footage``. The library is extracted once into ``--cache``
 (default ``/tmp/vs13s/mouse``) and reused; ``--library`` uses one made before.
 
 Run: ``nice -n 10 .venv/bin/python bench/bench_mouse_scenes.py [--scenes abc] [--time-limit 60]
-[--distance-scale 1] [--turns 4]``
+[--distance-scale 1] [--turns 4] [--init reach]``
 """
 
 import argparse
@@ -104,6 +104,8 @@ def main():
     ap.add_argument("--scenes", default="abc")
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--init", choices=("both", "beam", "random", "reach"),
+                    help="the solves' start (default: the spec's, 'both'); 'reach' walks (a)'s circle first")
     ap.add_argument("--distance-scale", type=float, default=1.0,
                     help="scales (a)'s path distance strength (1: the scene's own)")
     args = ap.parse_args()
@@ -126,6 +128,8 @@ def main():
             print(f"(a) path distance strength x {args.distance_scale:g}: "
                   f"{data['constraints'][0]['distance_strength']:.4g} per square metre")
         data["optimizer"] = dict(data.get("optimizer", {}), time_limit=args.time_limit)
+        if args.init:
+            data["optimizer"]["init"] = args.init
         spec = parse_spec(data, fps=lib.fps, library_count=1, library_tags=[set(lib.tags)], seed=args.seed)
         t = time.perf_counter()
         sol = solution_dict(solve_animation(spec, [lib]))

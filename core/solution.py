@@ -23,6 +23,7 @@ from .control_costs import CostModel, jump_stats
 from .errors import Cancelled, VideoSpritesError
 from .optimize import ApproxPaths, formation_stages, optimize, random_sequence
 from .progress import report
+from .reach import reach_search
 from .shortest_paths import TransitionGraph, load_or_compute_paths
 from .transition_store import load_transitions
 
@@ -263,9 +264,16 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         while j < len(kinds):
             kind, w = kinds[j]
             t_init = time.monotonic() - t0
-            if kind == "beam":
+            if kind in ("beam", "reach"):
                 init, _, _ = beam_search_all(model, w, spec.seed, None, None, cancel,
                                              patience=patience_for(spec.fps), order=order)
+                if kind == "reach":
+                    # The beam's sequences stand for the actors the reach search cannot walk.
+                    for a in range(model.n_actors):
+                        seq = reach_search(model, a, cancel=cancel, patience=patience_for(spec.fps))
+                        if seq is not None:
+                            init[a] = seq
+                            model.set_sequence(a, seq)
             else:
                 init = [random_sequence(m, m.spec.length, rng) for m in model.models]
             remaining = None
@@ -280,7 +288,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
                 # A share of what is left, keeping one back: runs may be added (wider starts).
                 lo = hi
                 hi = lo + (1.0 - lo) / (len(kinds) - j + 1)
-            label = kind if w is None or w == width else f"beam{w}"
+            label = kind if w is None or w == width or kind == "reach" else f"beam{w}"
             report(progress, lo, f"run {j + 1}: optimizing from the {label} start")
             t_run = time.monotonic() - t0  # history times count from the solve's start, after this start's init
             try:

@@ -164,7 +164,8 @@ class SpeedSpec:
 
 OPTIMIZER_DEFAULTS = {
     "method": "replace",      # or "beam"
-    "init": "both",           # "beam", "random", or "both" (optimize from each, keep the better)
+    "init": "both",           # "beam", "random", "both" (optimize from each, keep the better), or
+                              # "reach" (beam, with each path walked by core.reach.reach_search)
     "n_nearest": 200,         # N, the size of F(i) and B(i)
     "patience": 3000,         # failed tries in a row (per actor) that end the search
     "max_iterations": None,   # tries in all
@@ -528,7 +529,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
         if key not in opt:
             octx.fail(f"unknown option {key!r} (known: {', '.join(opt)})")
         if key in ("method", "init"):
-            allowed = ("replace", "beam") if key == "method" else ("random", "beam", "both")
+            allowed = ("replace", "beam") if key == "method" else ("random", "beam", "both", "reach")
             if v not in allowed:
                 octx.fail(f"'{key}' must be one of {allowed}, got {v!r}")
             opt[key] = v

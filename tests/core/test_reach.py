@@ -1,0 +1,67 @@
+"""The path-reaching start (core.reach): walks a path to its end, on the model's own cost."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+from core.beam import beam_search
+from core.control_costs import Batch, CostModel
+from core.reach import path_term, reach_search
+from core.shortest_paths import TransitionGraph
+from core.spec import parse_spec
+from core.transition_store import load_transitions
+
+sys.path.insert(0, os.path.dirname(__file__))
+from motion_library import circle, make_motion_library, solution_cost, solve_scene  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    return make_motion_library(str(tmp_path_factory.mktemp("reach") / "lib"), 3000, seed=4)
+
+
+def _circle_spec(radius=0.4, frames=300, **path):
+    pts = circle(radius)
+    return {"actors": [{"name": "walker", "start": pts[0].tolist(), "length": frames, "min_length": frames // 2,
+                        "max_length": 3 * frames}],
+            "constraints": [dict({"type": "path", "actor": "walker", "points": pts.tolist(), "tolerance": 0.05,
+                                  "distance_strength": 1000.0, "remaining_strength": 300.0}, **path)]}
+
+
+def _model(lib, data):
+    spec = parse_spec(data, fps=lib.fps, library_count=1, library_tags=[set(lib.tags)], seed=0)
+    costs, _ = load_transitions(lib)
+    return CostModel(spec, [lib], [TransitionGraph(costs)])
+
+
+def test_reach_walks_the_circle_cheaper_than_a_beam(lib):
+    model = _model(lib, _circle_spec())
+    seq = reach_search(model, 0, width=50)
+    m = model.models[0]
+    assert m.spec.min_length <= len(seq) <= m.spec.max_length
+    # every step is a kept transition or a natural successor
+    assert np.all(np.isfinite(m.graph.pair_costs(seq[:-1], seq[1:])))
+    model.set_sequence(0, seq)
+    path = [c for c in model.breakdown() if c["type"] == "path"][0]
+    assert path["measures"]["remaining"] <= 0.05, path["measures"]
+    assert path["measures"]["mean_distance"] <= 0.05, path["measures"]
+    beam, beam_cost = beam_search(model, 0, width=50, patience=60)  # as a solve's start runs it
+    cost = float(model.actor_costs(0, Batch(m, seq[None], np.array([len(seq)])))[0])
+    assert cost < beam_cost, (cost, beam_cost)
+    np.testing.assert_array_equal(reach_search(model, 0, width=50), seq)  # same inputs, same walk
+
+
+def test_reach_leaves_what_it_cannot_walk(lib):
+    windowed = _model(lib, _circle_spec(window=[0, 60]))
+    assert path_term(windowed, 0) is None and reach_search(windowed, 0) is None
+    data = _circle_spec()
+    data["actors"][0]["end"] = data["actors"][0].pop("start")
+    assert reach_search(_model(lib, data), 0) is None
+
+
+def test_solve_from_the_reach_start(lib):
+    res, sol = solve_scene(_circle_spec(), lib, patience=100, init="reach")
+    assert res.stats["init"] == "reach"
+    assert solution_cost(sol, "path")["measures"]["remaining"] <= 0.05 and sol["unmet"] == []
