@@ -69,7 +69,7 @@ def reach_search(model, a, width=200, cancel=None, patience=None):
         return None
     m = model.models[a]
     spec, ps = m.spec, term.spec
-    tol = float(ps.tolerance) if ps.tolerance else 0.05 * term.total
+    tol = float(ps.tolerance)  # the spec makes it positive (default 0.1 m)
     csr = m.graph.csr
     disp = m.displacement
     heading, moving = term.heading, term.moving
