@@ -192,6 +192,15 @@ class VSPRITES_PG_scene(bpy.types.PropertyGroup):
                               description="Seconds to optimize; 0 runs until the solution stops improving")
     patience: IntProperty(name="Patience", default=3000, min=10, soft_max=20000,
                           description="Failed tries in a row after which the solve counts as converged")
+    start: EnumProperty(
+        name="Start", default="both",
+        items=[("both", "Beam and Random", "Optimize from a beam-search start and from a random walk, "
+                                           "keep the better"),
+               ("beam", "Beam", "Optimize from a beam-search start (suits paths)"),
+               ("random", "Random", "Optimize from a random walk (suits goals such as 'be there at 4 s')"),
+               ("reach", "Reach Path End", "Walk each actor's path to its end first, then optimize: for slow "
+                                           "footage whose walks stall partway along a path (takes longer)")],
+        description="Where the optimization starts from")
     selected_only: BoolProperty(name="Selected Only", default=False,
                                 description="Solve the selected actors and the actors their constraints name "
                                             "(leaders, actors to avoid); the rest keep their keys")

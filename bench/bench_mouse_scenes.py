@@ -21,7 +21,7 @@ Needs ``../shared/footage``. The library is extracted once into ``--cache``
 (default ``/tmp/vs13s/mouse``) and reused; ``--library`` uses one made before.
 
 Run: ``nice -n 10 .venv/bin/python bench/bench_mouse_scenes.py [--scenes abc] [--time-limit 60]
-[--distance-scale 1] [--turns 4] [--init reach]``
+[--distance-scale 1] [--turns 4] [--init reach] [--fraction 0.3]``
 """
 
 import argparse
@@ -86,6 +86,8 @@ def report(name, lib, sol, wall, typical):
           f"unmet: {len(sol['unmet'])}")
     for u in sol["unmet"]:
         print(f"    unmet: {u}")
+    print("    runs: " + "; ".join(f"from the {r['init']} start ({r['start_s']:.0f}-{r['end_s']:.0f} s) {r['total']:.4g}"
+                                    for r in sol["stats"].get("runs", [])))
     ok = not sol["unmet"]
     for a, (jr, mr, jc, n) in zip(sol["actors"], jump_figures(lib, sol)):
         print(f"    {a['name']}: {n} frames ({n / lib.fps:.1f} s), non-natural transitions {jr:.3f} per frame "
@@ -105,7 +107,10 @@ def main():
     ap.add_argument("--time-limit", type=float, default=60.0, help="seconds per solve")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--init", choices=("both", "beam", "random", "reach"),
-                    help="the solves' start (default: the spec's, 'both'); 'reach' walks (a)'s circle first")
+                    help="the solves' start (default: the spec's, 'both'); 'reach' walks (a)'s circle first "
+                         "(and leaves (b) and (c) at the default)")
+    ap.add_argument("--fraction", type=float, default=0.3,
+                    help="(a)'s radius as a fraction of the arena's smaller extent (the paper's figure: 0.3 or more)")
     ap.add_argument("--distance-scale", type=float, default=1.0,
                     help="scales (a)'s path distance strength (1: the scene's own)")
     args = ap.parse_args()
@@ -122,13 +127,16 @@ def main():
           f"median jump cost {typical:.3g}; {args.time_limit:g} s per solve ==")
     met = {}
     for name in args.scenes:
-        data, extra = {"a": mouse_scene_a, "b": mouse_scene_b, "c": mouse_scene_c}[name](lib)
+        if name == "a":
+            data, extra = mouse_scene_a(lib, fraction=args.fraction)
+        else:
+            data, extra = {"b": mouse_scene_b, "c": mouse_scene_c}[name](lib)
         if name == "a" and args.distance_scale != 1.0:
             data["constraints"][0]["distance_strength"] *= args.distance_scale
             print(f"(a) path distance strength x {args.distance_scale:g}: "
                   f"{data['constraints'][0]['distance_strength']:.4g} per square metre")
         data["optimizer"] = dict(data.get("optimizer", {}), time_limit=args.time_limit)
-        if args.init:
+        if args.init and (args.init != "reach" or name == "a"):  # (b) and (c) have no path to reach
             data["optimizer"]["init"] = args.init
         spec = parse_spec(data, fps=lib.fps, library_count=1, library_tags=[set(lib.tags)], seed=args.seed)
         t = time.perf_counter()

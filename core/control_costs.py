@@ -358,8 +358,11 @@ class SmoothnessTerm(_Term):
                 "unmet": missing > 0, "reason": f"{missing} transitions do not exist" if missing else ""}
 
 
-#: jumps closer than this (seconds) are charged as a cascade (see :class:`SmoothnessTerm`)
-JUMP_SPACING_S = 1.0 / 6.0
+#: jumps closer than this (seconds) are charged as a cascade (see :class:`SmoothnessTerm`). The
+#: charge fades to nothing at this gap, so it is twice the sixth of a second that jumps may come
+#: at on average: with a horizon of a sixth, walks that hug a path settled just inside it (a
+#: jump every 4.9-5.1 frames on the mouse's circle, issue 13).
+JUMP_SPACING_S = 1.0 / 3.0
 
 
 def jump_spacing(fps):

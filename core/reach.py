@@ -12,16 +12,19 @@ in play; and it merges sequences that stand in the same small cell with the
 same sprite (they would go on alike), keeping the cheaper.
 
 Its step cost is the path term's own (squared distance to the segment being
-walked, and the angle between sprite and segment) plus the sequence's
-transition costs, all added step by step, so a step costs work in the number
-of states rather than in the length of the sequences. The sequences that
-reach the path's end are then judged on the model's full cost.
+walked, and the angle between sprite and segment) plus the smoothness term's
+(the transition costs, and its charges for a jump close to the last one and
+for a moving sprite repeated), all added step by step, so a step costs work
+in the number of states rather than in the length of the sequences. The
+search stops when every sequence still walking costs more than the cheapest
+few that reached the path's end; those are then judged on the model's full
+cost.
 """
 
 import numpy as np
 
 from .control_costs import Batch, wrap_angle
-from .progress import check_cancel
+from .progress import check_cancel, report
 
 __all__ = ["reach_search", "path_term"]
 
@@ -43,7 +46,7 @@ def path_term(model, a):
     return terms[0]
 
 
-def reach_search(model, a, width=200, cancel=None, patience=None):
+def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=False):
     """A sequence for actor ``a`` that walks its path to the end, or None.
 
     Parameters
@@ -54,21 +57,30 @@ def reach_search(model, a, width=200, cancel=None, patience=None):
     width : int
         Sequences kept per path bin and step.
     cancel : callable, optional
-    patience : int, optional
-        Stop this many steps after the first sequence reached the end without
-        a cheaper one reaching it (default: to ``max_length``).
+    progress : callable, optional
+        ``progress(fraction, message)``, every step: the fraction of
+        ``max_length`` searched.
+    return_cost : bool
+        Also return the search's own cost of the sequence.
 
     Returns
     -------
     seq : ndarray or None
         The cheapest, on the model's full cost, of the sequences that reached
         the end; None when none did.
+    cost : float
+        Only with ``return_cost``: the search's own cost of ``seq``, added step
+        by step (smoothness with its jump charges, the path's distance and
+        angle; not the path's remaining length, nor other terms).
     """
     term = path_term(model, a)
     if term is None:
-        return None
+        return (None, np.inf) if return_cost else None
     m = model.models[a]
     spec, ps = m.spec, term.spec
+    # Every actor has one; its jump charges are added step by step below.
+    smooth = next(t for t in model.terms if t.kind == "smoothness" and t.actors == (a,))
+    horizon = smooth.horizon
     tol = float(ps.tolerance)  # the spec makes it positive (default 0.1 m)
     csr = m.graph.csr
     disp = m.displacement
@@ -82,11 +94,17 @@ def reach_search(model, a, width=200, cancel=None, patience=None):
     P = np.tile(np.asarray(spec.position, np.float64), (len(S), 1))
     seg = np.zeros(len(S), np.int64)
     cost = np.zeros(len(S))
+    since = np.full(len(S), horizon + 1, np.int64)  # transitions since the last jump, capped
     steps = []                       # per step: (parent index, sprite) of the kept states
     reached = []                     # (step, state index, cost so far)
-    best, since = np.inf, 0
+    # Step costs are never negative: a sequence that costs more than the cheapest
+    # _FINALISTS that reached the end can never be one of them, and is dropped.
+    bound = np.inf
     for n in range(spec.max_length):
         check_cancel(cancel)
+        report(progress, n / spec.max_length,
+               f"walking {spec.name!r}'s path: frame {n} of at most {spec.max_length}, "
+               f"{len(reached)} walks at its end")
         # The frame this state plays: its distance and angle at P, on its segment.
         for _ in range(nseg):
             along = np.einsum("ij,ij->i", P - term.a[seg], term.u[seg])
@@ -106,13 +124,10 @@ def reach_search(model, a, width=200, cancel=None, patience=None):
             done = done[np.argsort(cost[done], kind="stable")[:_FINALISTS]]
             if done.size:
                 reached.extend((n, int(k), float(cost[k])) for k in done)
-                low = float(cost[done].min())
-                if low < best:
-                    best, since = low, 0
-            if np.isfinite(best):
-                since += 1
-                if patience is not None and since > patience:
-                    break
+                reached.sort(key=lambda r: (r[2], r[0], r[1]))
+                del reached[_FINALISTS:]
+                if len(reached) == _FINALISTS:
+                    bound = reached[-1][2]
         if n + 1 == spec.max_length:
             break
         # Every successor of every state: the next sprite, moved by this one's displacement.
@@ -120,7 +135,18 @@ def reach_search(model, a, width=200, cancel=None, patience=None):
         par = np.repeat(np.arange(len(S)), cnt)
         e = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(csr.indptr[S], cnt)
         ns = csr.indices[e].astype(np.int64)
-        nc = cost[par] + spec.smoothness * csr.data[e]
+        # The smoothness term's own charge for jumps close to the last one and for moving repeats.
+        # A jump's gap to the last one is since + 1 transitions: see SmoothnessTerm.jump_costs.
+        src = S[par]
+        jump = smooth.succ[src] != ns
+        near = np.clip((horizon - since[par]) / horizon, 0.0, None)
+        extra = np.where(jump, near, 0.0) + ((ns == src) & smooth.moving[src])
+        nc = cost[par] + spec.smoothness * (csr.data[e] + smooth.cascade * extra)
+        nsince = np.where(jump, 0, np.minimum(since[par] + 1, horizon + 1))
+        live = nc < bound
+        if not live.any():
+            break
+        par, e, ns, nc, nsince = par[live], e[live], ns[live], nc[live], nsince[live]
         np_ = (P + disp[S])[par]
         nseg_ = seg[par]
         # Binned where the step takes it: the arc on, along the segment walked.
@@ -143,13 +169,12 @@ def reach_search(model, a, width=200, cancel=None, patience=None):
         rank = np.arange(len(bs)) - np.repeat(starts, np.diff(np.r_[starts, len(bs)]))
         cand = cand[o2[rank < width]]
         steps.append((par[cand], S))
-        S, P, seg, cost = ns[cand], np_[cand], nseg_[cand], nc[cand]
+        S, P, seg, cost, since = ns[cand], np_[cand], nseg_[cand], nc[cand], nsince[cand]
         if len(S) == 0:
             break
     if not reached:
-        return None
-    reached.sort(key=lambda r: (r[2], r[0], r[1]))
-    finals = reached[:_FINALISTS]
+        return (None, np.inf) if return_cost else None
+    finals = reached
     seqs = np.full((len(finals), max(r[0] for r in finals) + 1), -1, np.int64)
     lengths = np.array([r[0] + 1 for r in finals], np.int64)
     for row, (t, k, _) in enumerate(finals):
@@ -160,4 +185,5 @@ def reach_search(model, a, width=200, cancel=None, patience=None):
             seqs[row, u - 1] = steps[u - 1][1][k]
     full = model.actor_costs(a, Batch(m, seqs, lengths))
     i = int(np.argmin(full))
-    return seqs[i, :lengths[i]].copy()
+    seq = seqs[i, :lengths[i]].copy()
+    return (seq, finals[i][2]) if return_cost else seq

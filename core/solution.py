@@ -270,7 +270,8 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
                 if kind == "reach":
                     # The beam's sequences stand for the actors the reach search cannot walk.
                     for a in range(model.n_actors):
-                        seq = reach_search(model, a, cancel=cancel, patience=patience_for(spec.fps))
+                        # The bar holds still (a run's progress never goes back); the message counts.
+                        seq = reach_search(model, a, cancel=cancel, progress=_stage(progress, hi, hi))
                         if seq is not None:
                             init[a] = seq
                             model.set_sequence(a, seq)

@@ -41,6 +41,7 @@ class VSPRITES_PT_solve(bpy.types.Panel):
         col.prop(settings, "seed")
         col.prop(settings, "time_limit")
         col.prop(settings, "patience")
+        col.prop(settings, "start")
         col.prop(settings, "selected_only")
         row = layout.row()
         row.scale_y = 1.4

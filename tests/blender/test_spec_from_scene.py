@@ -174,6 +174,8 @@ def test_actors_anchors_lengths_and_top_level(addon, scene, export, walk_library
     scene.video_sprites.seed, scene.video_sprites.patience = 4, 250
     again = export().data
     assert again["seed"] == 4 and again["optimizer"] == {"patience": 250}
+    scene.video_sprites.start = "reach"
+    assert export().data["optimizer"] == {"patience": 250, "init": "reach"}
 
 
 def test_fps_mismatch_names_actor_and_library(addon, scene, export, error_type):

@@ -65,25 +65,27 @@ def test_close_jumps_and_moving_repeats_cost_more(tiny, fixed):
     lam = typical_jump_cost(model.models[0].graph, tiny.successor)
     assert lam == pytest.approx(0.2)  # median of the 8 non-natural costs
     k = jump_spacing(30.0)
-    assert k == 5
+    assert k == 10  # a third of a second
 
     def cascade(seq):
         return float(term.jump_costs(Batch.single(model.models[0], np.array(seq))).sum())
 
     # Jumps 5 steps apart (4 -> 15 at edge 4, 19 -> 10 at edge 9): (K + 1 - 5) / K of a typical jump.
-    assert cascade([0, 1, 2, 3, 4, 15, 16, 17, 18, 19, 10, 11]) == pytest.approx(lam * 1 / k)
-    # 3 apart (24 -> 7, then 9 -> 0): 3 / K.
-    assert cascade([20, 21, 22, 23, 24, 7, 8, 9, 0, 1]) == pytest.approx(lam * 3 / k)
-    # Lone jumps and K + 1 apart cost nothing more; a still sprite may repeat.
-    assert cascade([0, 1, 2, 3, 4, 15, 16, 17, 18, 19, 10]) == pytest.approx(lam * 1 / k)
+    assert cascade([0, 1, 2, 3, 4, 15, 16, 17, 18, 19, 10, 11]) == pytest.approx(lam * (k + 1 - 5) / k)
+    # 3 apart (24 -> 7, then 9 -> 0): (K + 1 - 3) / K.
+    assert cascade([20, 21, 22, 23, 24, 7, 8, 9, 0, 1]) == pytest.approx(lam * (k + 1 - 3) / k)
+    # 10 apart (9 -> 0, then the whole run 0..9 and 9 -> 0 again): (K + 1 - 10) / K.
+    assert cascade([9, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 0]) == pytest.approx(lam * max(k + 1 - 10, 0) / k)
+    # Lone jumps cost nothing more; a still sprite may repeat.
+    assert cascade([0, 1, 2, 3, 4, 15, 16, 17, 18, 19, 10]) == pytest.approx(lam * (k + 1 - 5) / k)
     assert cascade([2, 3, 4, 15, 16, 17, 18, 19]) == 0.0
     assert cascade([20, 21, 22, 22, 23]) == 0.0
     # A moving sprite shown twice slides: a typical jump's cost (and it is a jump, next to 4 -> 15).
     assert cascade([1, 2, 3, 3, 4, 5]) == pytest.approx(lam)
-    assert cascade([2, 3, 3, 4, 15]) == pytest.approx(lam + lam * 4 / k)
+    assert cascade([2, 3, 3, 4, 15]) == pytest.approx(lam + lam * (k + 1 - 2) / k)
     model.set_sequence(0, np.array([1, 2, 3, 3, 4, 15, 16]))
     row = model.breakdown()[0]
-    assert row["terms"]["cascade"] == pytest.approx(lam + lam * 4 / k)
+    assert row["terms"]["cascade"] == pytest.approx(lam + lam * (k + 1 - 2) / k)
     assert row["cost"] == pytest.approx(row["terms"]["smoothness"] + row["terms"]["cascade"])
     assert row["cost"] == pytest.approx(model.total())
     m = row["measures"]

@@ -50,7 +50,28 @@ def test_reach_walks_the_circle_cheaper_than_a_beam(lib):
     beam, beam_cost = beam_search(model, 0, width=50, patience=60)  # as a solve's start runs it
     cost = float(model.actor_costs(0, Batch(m, seq[None], np.array([len(seq)])))[0])
     assert cost < beam_cost, (cost, beam_cost)
-    np.testing.assert_array_equal(reach_search(model, 0, width=50), seq)  # same inputs, same walk
+    told = []
+    again = reach_search(model, 0, width=50, progress=lambda f, msg: told.append((f, msg)))
+    np.testing.assert_array_equal(again, seq)  # same inputs, same walk
+    fractions = [f for f, _ in told]
+    assert len(told) >= len(seq) and fractions == sorted(fractions) and fractions[-1] < 1.0
+    assert "walking 'walker''s path" in told[-1][1] and "walks at its end" in told[-1][1]
+
+
+def test_reach_step_cost_is_the_models(lib):
+    # The search adds the path's and smoothness terms' costs step by step; the model
+    # scores whole sequences: the two must agree on the walk it returns.
+    model = _model(lib, _circle_spec())
+    smooth = [t for t in model.terms if t.kind == "smoothness"][0]
+    smooth.horizon *= 6  # this library's walks jump about every 12 frames: a longer horizon makes jumps close
+    seq, cost = reach_search(model, 0, width=50, return_cost=True)
+    model.set_sequence(0, seq)
+    by_type = {c["type"]: c for c in model.breakdown()}
+    stats = by_type["smoothness"]["measures"]
+    assert stats["close_jumps"] > 0 and by_type["smoothness"]["terms"]["cascade"] > 0, stats
+    path = by_type["path"]["terms"]
+    expected = by_type["smoothness"]["cost"] + path["distance"] + path["angle"]
+    np.testing.assert_allclose(cost, expected, rtol=1e-9)
 
 
 def test_reach_leaves_what_it_cannot_walk(lib):
