@@ -23,7 +23,7 @@ from .control_costs import CostModel, jump_stats
 from .errors import Cancelled, VideoSpritesError
 from .optimize import ApproxPaths, formation_stages, optimize, random_sequence
 from .progress import report
-from .reach import reach_search
+from .reach import path_term, reach_search
 from .shortest_paths import TransitionGraph, load_or_compute_paths
 from .transition_store import load_transitions
 
@@ -70,6 +70,35 @@ def _better_than(on_improvement, bound):
     if on_improvement is None or bound is None:
         return on_improvement
     return lambda a, seq, total: on_improvement(a, seq, total) if total < bound else None
+
+
+def _walk_unmet_paths(model, sequences, width, cancel, deadline, progress):
+    """``sequences`` with each unwalked path walked by the reach search, or None if none was.
+
+    The model is left holding ``sequences``. A search cut short by ``deadline``
+    (seconds on the monotonic clock) walks nothing; a cancel is raised.
+    """
+    def stop():
+        return (cancel is not None and cancel()) or (deadline is not None and time.monotonic() > deadline)
+
+    out = [np.asarray(s).copy() for s in sequences]
+    done = False
+    for t in model.terms:
+        if t.kind != "path" or path_term(model, t.actors[0]) is not t or not t.report(model.world)["unmet"]:
+            continue
+        a = t.actors[0]
+        try:
+            seq = reach_search(model, a, width=width, cancel=stop, progress=progress)
+        except Cancelled:
+            if cancel is not None and cancel():
+                raise
+            seq = None  # out of time: what is walked stands
+        if seq is not None:
+            out[a] = seq
+            done = True
+    for a, s in enumerate(sequences):
+        model.set_sequence(a, s)
+    return out if done else None
 
 
 def _stage(progress, lo, hi):
@@ -259,6 +288,8 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
     hi = 0.2  # where the progress bar's last run ended
     fruitless = 0  # runs in a row that did not beat the best by _RESTART_GAIN
     stopped = None
+    walked = None  # the start the reach search made from the best so far
+    reach_tried = False
     j = 0
     try:
         while j < len(kinds):
@@ -271,10 +302,13 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
                     # The beam's sequences stand for the actors the reach search cannot walk.
                     for a in range(model.n_actors):
                         # The bar holds still (a run's progress never goes back); the message counts.
-                        seq = reach_search(model, a, cancel=cancel, progress=_stage(progress, hi, hi))
+                        seq = reach_search(model, a, width=opt["reach_width"], cancel=cancel,
+                                           progress=_stage(progress, hi, hi))
                         if seq is not None:
                             init[a] = seq
                             model.set_sequence(a, seq)
+            elif kind == "walked":
+                init = walked  # the best so far, its unmet paths walked by the reach search
             else:
                 init = [random_sequence(m, m.spec.length, rng) for m in model.models]
             remaining = None
@@ -289,7 +323,8 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
                 # A share of what is left, keeping one back: runs may be added (wider starts).
                 lo = hi
                 hi = lo + (1.0 - lo) / (len(kinds) - j + 1)
-            label = kind if w is None or w == width or kind == "reach" else f"beam{w}"
+            label = "reach" if kind == "walked" else kind if w is None or w == width or kind == "reach" \
+                else f"beam{w}"
             report(progress, lo, f"run {j + 1}: optimizing from the {label} start")
             t_run = time.monotonic() - t0  # history times count from the solve's start, after this start's init
             try:
@@ -319,16 +354,25 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
                 break
             if j < len(kinds) or res.stopped != "patience" or (opt["max_iterations"] is not None):
                 continue
-            # Every run converged. A constraint still unmet (a path left unwalked, say: the
-            # optimizer stands rather than walk off the path) gets a wider beam-search start,
-            # up to two more, time limit or not; then, with time left, random restarts (hill
+            # Every run converged. A path still unwalked gets, once, a start from the best so
+            # far with that actor's path walked by the reach search (slow footage whose walks
+            # stall partway); a constraint still unmet then gets a wider beam-search start, up
+            # to two more, time limit or not; then, with time left, random restarts (hill
             # climbing on real libraries ends in local minima that a new start often avoids).
             tried = max((ww for k, ww in kinds if k == "beam"), default=0)
             left = None if opt["time_limit"] is None else opt["time_limit"] - (time.monotonic() - t0)
-            if opt["init"] != "random" and tried and tried < widest and (left is None or left > _MIN_RESTART_S):
+            if opt["init"] != "random" and (left is None or left > _MIN_RESTART_S):
                 for a, sq in enumerate(best.sequences):
                     model.set_sequence(a, sq)
-                if any(c["unmet"] for c in model.breakdown()):
+                if not reach_tried and not any(k == "reach" for k, _ in kinds):
+                    reach_tried = True  # once: a search that found no walk would find none again
+                    deadline = None if left is None else time.monotonic() + left
+                    walked = _walk_unmet_paths(model, best.sequences, opt["reach_width"], cancel, deadline,
+                                               _stage(progress, hi, hi))
+                    if walked is not None:
+                        kinds.append(("walked", None))
+                        continue
+                if tried and tried < widest and any(c["unmet"] for c in model.breakdown()):
                     kinds.append(("beam", tried * _WIDEN))
                     continue
             if left is not None and left > _MIN_RESTART_S and fruitless < _FRUITLESS_RESTARTS:

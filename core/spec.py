@@ -174,6 +174,7 @@ OPTIMIZER_DEFAULTS = {
     "beam_width": 32,         # for the "beam" method
     "init_width": 8,          # beam width of the initial sequences
     "follower_width": 64,     # beam width that starts formation followers once their leaders settled
+    "reach_width": 400,       # sequences the reach search keeps per stretch of the path (core.reach)
 }
 
 

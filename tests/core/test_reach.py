@@ -83,6 +83,18 @@ def test_reach_leaves_what_it_cannot_walk(lib):
 
 
 def test_solve_from_the_reach_start(lib):
-    res, sol = solve_scene(_circle_spec(), lib, patience=100, init="reach")
+    res, sol = solve_scene(_circle_spec(), lib, patience=100, init="reach", reach_width=50)
     assert res.stats["init"] == "reach"
+    assert solution_cost(sol, "path")["measures"]["remaining"] <= 0.05 and sol["unmet"] == []
+
+
+def test_a_path_left_unwalked_gets_a_reach_start(lib):
+    # A 30-frame start and a tiny patience: the default starts stop long before the circle's
+    # end, so the solve walks the path with the reach search from the best so far.
+    data = _circle_spec(frames=30)
+    data["actors"][0].update(min_length=30, max_length=900)
+    res, sol = solve_scene(data, lib, patience=5, init_width=1, reach_width=50)
+    runs = res.stats["runs"]
+    assert [r["init"] for r in runs[:3]] == ["beam", "random", "reach"], runs
+    assert min(r["total"] for r in runs[:2]) > runs[2]["total"] == res.stats["total"]
     assert solution_cost(sol, "path")["measures"]["remaining"] <= 0.05 and sol["unmet"] == []
