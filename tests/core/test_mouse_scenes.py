@@ -57,7 +57,9 @@ def test_c_two_mice_cross_apart(lib):
 
 def test_a_circle_is_walked_or_says_where_and_why(lib):
     spec, extra = mouse_scene_a(lib, seconds=3.0, max_seconds=15.0)
-    res, sol = solve_scene(spec, lib, patience=300)
+    # 15 s is too short for the walks of the mirrored footage the solve's reach search finds
+    # (they reach the circle's end in 836 frames): a quarter of its width keeps that search short.
+    res, sol = solve_scene(spec, lib, patience=300, reach_width=100)
     path = solution_cost(sol, "path")
     m = path["measures"]
     assert m["path_tightest_turn"] == pytest.approx(extra["radius"], rel=0.01)
