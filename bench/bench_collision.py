@@ -27,12 +27,12 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests", "core"))
 
 import numpy as np  # noqa: E402
 
-import core.control_costs as cc  # noqa: E402
-from core.control_costs import Batch, CostModel  # noqa: E402
-from core.optimize import random_sequence  # noqa: E402
-from core.shortest_paths import TransitionGraph  # noqa: E402
-from core.spec import parse_spec  # noqa: E402
-from core.transition_store import load_transitions  # noqa: E402
+import core.costs.model as cc  # noqa: E402
+from core.costs.model import Batch, CostModel  # noqa: E402
+from core.search.replacement import random_sequence  # noqa: E402
+from core.search.shortest_paths import TransitionGraph  # noqa: E402
+from core.spec.parse import parse_spec  # noqa: E402
+from core.io.transition_store import load_transitions  # noqa: E402
 from motion_library import make_motion_library, scene_c, scene_f  # noqa: E402
 
 

@@ -53,9 +53,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests", "core"))
 
 import numpy as np  # noqa: E402
 
-from core.bake import composite_sprite  # noqa: E402
-from core.library import predecessors  # noqa: E402
-from core.transition_store import load_transitions  # noqa: E402
+from core.playback.bake import composite_sprite  # noqa: E402
+from core.io.library import predecessors  # noqa: E402
+from core.io.transition_store import load_transitions  # noqa: E402
 
 #: the dissolves tried: a symmetric cross-fade of 1, 2 or 3 frames; "1h" the 1-frame one that blends
 #: with the frame before the jump instead of its natural successor
@@ -235,8 +235,8 @@ def main():
           f"chance {args.p_jump:g} a frame after that) --")
     measure(lib, seqs)
     if args.scenes:
-        from core.solution import solution_dict, solve_animation
-        from core.spec import parse_spec
+        from core.search.solve import solution_dict, solve_animation
+        from core.spec.parse import parse_spec
         import mouse_scenes
         solved = []
         for name in args.scenes:
@@ -389,7 +389,7 @@ def measure(lib, seqs):
 def check_core(lib, seqs, succ):
     """When core/dissolve.py exists, its frames on one walk match this bench's 1-frame cross-fade."""
     try:
-        from core.dissolve import DISSOLVE_FRAMES, dissolve_jumps
+        from core.playback.dissolve import DISSOLVE_FRAMES, dissolve_jumps
     except ImportError:
         print("\n(core/dissolve.py not present: nothing to check against)")
         return

@@ -21,13 +21,13 @@ import time
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
-from core.synth import synthesize  # noqa: E402
+from core.synth.clip import synthesize  # noqa: E402
 
 _CHILD = r"""
 import json, resource, sys, time
 sys.path.insert(0, sys.argv[1])
-from core.camera import Camera
-from core.extract import ExtractOptions, extract
+from core.extraction.camera import Camera
+from core.extraction.extract import ExtractOptions, extract
 truth = json.load(open(sys.argv[2][:-4] + ".json"))
 t = time.perf_counter()
 r = extract(sys.argv[2], sys.argv[3], camera=Camera.from_json(truth["camera"]),

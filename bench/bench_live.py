@@ -36,7 +36,7 @@ import numpy as np  # noqa: E402
 
 import bpy  # noqa: E402
 
-from core.library_writer import LibraryWriter  # noqa: E402
+from core.io.library_writer import LibraryWriter  # noqa: E402
 
 BUDGET_MS = 20.0
 

@@ -35,18 +35,18 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests", "core"))
 
 import numpy as np  # noqa: E402
 
-from core.control_costs import polyline_distance  # noqa: E402
-from core.library import load_library  # noqa: E402
-from core.solution import solution_dict, solve_animation  # noqa: E402
-from core.spec import parse_spec  # noqa: E402
-from core.transition_store import load_transitions  # noqa: E402
+from core.costs.model import polyline_distance  # noqa: E402
+from core.io.library import load_library  # noqa: E402
+from core.search.solve import solution_dict, solve_animation  # noqa: E402
+from core.spec.parse import parse_spec  # noqa: E402
+from core.io.transition_store import load_transitions  # noqa: E402
 from mouse_scenes import FOOTAGE, arena, mouse_scene_a, mouse_scene_b, mouse_scene_c  # noqa: E402
 
 
 def mouse_library(folder, turns=1):
     """The mouse library in ``folder`` (extracted and given transitions once)."""
-    from core.extract import ExtractOptions, extract
-    from core.transitions import find_transitions
+    from core.extraction.extract import ExtractOptions, extract
+    from core.transitions.find import find_transitions
     if not os.path.isfile(os.path.join(folder, "manifest.json")):
         t = time.perf_counter()
         extract(os.path.join(FOOTAGE, "openfield_mouse.mp4"), folder,

@@ -30,11 +30,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests", "core"))
 
 import numpy as np  # noqa: E402
 
-from core.control_costs import polyline_distance  # noqa: E402
-from core.library import load_library  # noqa: E402
-from core.motion import positions  # noqa: E402
-from core.solution import solution_dict, solve_animation  # noqa: E402
-from core.spec import parse_spec  # noqa: E402
+from core.costs.model import polyline_distance  # noqa: E402
+from core.io.library import load_library  # noqa: E402
+from core.costs.motion import positions  # noqa: E402
+from core.search.solve import solution_dict, solve_animation  # noqa: E402
+from core.spec.parse import parse_spec  # noqa: E402
 from footage_library import footage_library, footage_scene_a  # noqa: E402
 from motion_library import (make_motion_library, scene_a, scene_b, scene_c, scene_d, scene_e,  # noqa: E402
                             scene_f)

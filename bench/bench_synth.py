@@ -14,7 +14,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from core.synth import render_frames, synthesize  # noqa: E402
+from core.synth.clip import render_frames, synthesize  # noqa: E402
 
 TARGET_FPS = 200.0
 

@@ -23,11 +23,11 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from core.classifier import train_default  # noqa: E402
-from core.features import compute_features  # noqa: E402
-from core.library import load_library  # noqa: E402
-from core.library_writer import LibraryWriter  # noqa: E402
-from core.transitions import find_transitions, stage1_candidates, stage2_differences  # noqa: E402
+from core.transitions.classifier import train_default  # noqa: E402
+from core.transitions.features import compute_features  # noqa: E402
+from core.io.library import load_library  # noqa: E402
+from core.io.library_writer import LibraryWriter  # noqa: E402
+from core.transitions.find import find_transitions, stage1_candidates, stage2_differences  # noqa: E402
 
 W, H = 48, 64
 RASTER = {"width": W, "height": H, "metres_per_pixel": 0.004, "ground_row": 60}

@@ -27,9 +27,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests", "core"))
 
-from core.extract import ExtractOptions, extract  # noqa: E402
-from core.library import load_library  # noqa: E402
-from core.transitions import find_transitions  # noqa: E402
+from core.extraction.extract import ExtractOptions, extract  # noqa: E402
+from core.io.library import load_library  # noqa: E402
+from core.transitions.find import find_transitions  # noqa: E402
 from test_transitions_footage import FOOTAGE, slow_figures, walk_figures, write_fast_walk  # noqa: E402
 
 

@@ -6,7 +6,7 @@ import bpy
 from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from ..core.camera import Camera
+from ..core.extraction.camera import Camera
 from ..core.errors import VideoSpritesError
 from ..scene import camera, libraries
 

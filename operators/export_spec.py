@@ -12,7 +12,7 @@ import bpy
 from bpy.props import StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..core.atomic import atomic_write_json
+from ..core.io.atomic import atomic_write_json
 from ..core.errors import VideoSpritesError
 from ..scene import actors, spec_from_scene
 from .solve import point_at_error

@@ -14,7 +14,7 @@ import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty
 
 from ..core.errors import VideoSpritesError
-from ..core.transitions import STRUCTURE_PNG, find_transitions, labels_path
+from ..core.transitions.find import STRUCTURE_PNG, find_transitions, labels_path
 from ..scene.images import load_structure_image, show_image
 from ..scene.libraries import active_library
 from ._job import BackgroundJob, library_job_poll

@@ -13,7 +13,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
 from ..core.errors import VideoSpritesError
-from ..core.extract import ExtractOptions, extract, library_paths
+from ..core.extraction.extract import ExtractOptions, extract, library_paths
 from ..scene.libraries import add_library
 from ._job import BackgroundJob, job_idle
 

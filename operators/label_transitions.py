@@ -16,7 +16,7 @@ import bpy
 from bpy.props import EnumProperty, FloatProperty
 
 from ..core.errors import VideoSpritesError
-from ..core.labelling import LabelSession
+from ..core.transitions.labelling import LabelSession
 from ..core.progress import check_cancel, report
 from ..scene.images import rgba_to_image, show_image
 from ..scene.libraries import active_library

@@ -7,7 +7,7 @@ import bpy
 from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from ..core.bake import plate_path
+from ..core.playback.bake import plate_path
 from ..core.errors import VideoSpritesError
 from ..scene import libraries, plate
 

@@ -10,7 +10,7 @@ import os
 import bpy
 from bpy.props import BoolProperty
 
-from ..core.contact_sheet import write_contact_sheet
+from ..core.pictures.contact_sheet import write_contact_sheet
 from ..core.errors import VideoSpritesError
 from ..scene import render
 from ._job import job_idle

@@ -11,8 +11,8 @@ keys, cost rows, convergence picture), so reopening the file shows it.
 import bpy
 
 from ..core.errors import VideoSpritesError
-from ..core.resolve import resolve_spec
-from ..core.solution import Solution, solve_animation
+from ..core.spec.resolve import resolve_spec
+from ..core.search.solve import Solution, solve_animation
 from ..scene import actors, apply_solution, bake, libraries, preview, spec_from_scene
 from ..scene.constraint_rows import find_constraint
 from ._job import BackgroundJob, job_idle

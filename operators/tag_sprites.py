@@ -10,7 +10,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty
 
 from ..core.errors import VideoSpritesError
-from ..core.tags import tag_frames, untag
+from ..core.io.tags import tag_frames, untag
 from ..scene import browser, images, libraries
 
 

@@ -21,7 +21,7 @@ import numpy as np
 import bpy
 
 from ..core.errors import VideoSpritesError
-from ..core.plot import convergence_plot
+from ..core.pictures.plot import convergence_plot
 from . import actors, keyframes, preview
 from .images import rgba_to_image
 
@@ -206,7 +206,7 @@ def stored_solution(scene):
     VideoSpritesError
         When the text datablock holds no valid solution (e.g. edited by hand).
     """
-    from ..core.solution import Solution
+    from ..core.search.solve import Solution
 
     name = scene.video_sprites.solution_text
     text = bpy.data.texts.get(name) if name else None

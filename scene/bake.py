@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import bpy
 
-from ..core.bake import read_bake, stage_actor, track_digest
+from ..core.playback.bake import read_bake, stage_actor, track_digest
 from ..core.errors import VideoSpritesError
 from ..core.progress import check_cancel
 from . import actors, keyframes, materials

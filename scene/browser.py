@@ -9,7 +9,7 @@ and an Image Editor can show full size.
 import numpy as np
 
 from ..core.errors import VideoSpritesError
-from ..core.sprite_sheet import sprite_strip
+from ..core.pictures.sprite_sheet import sprite_strip
 from . import images, libraries
 
 __all__ = ["BROWSER_IMAGE", "browsed_library", "show_sprite"]

@@ -22,7 +22,7 @@ import numpy as np
 import bpy
 from mathutils import Matrix
 
-from ..core.camera import Camera, load_camera
+from ..core.extraction.camera import Camera, load_camera
 from ..core.errors import VideoSpritesError
 from . import actors
 

@@ -10,7 +10,7 @@ import numpy as np
 
 import bpy
 
-from ..core.transitions import STRUCTURE_PNG
+from ..core.transitions.find import STRUCTURE_PNG
 
 __all__ = ["write_rgba", "rgba_to_image", "image_to_rgba", "load_image_file", "show_image", "load_structure_image",
            "STRUCTURE_IMAGE"]

@@ -11,8 +11,8 @@ import os
 import bpy
 
 from ..core.errors import VideoSpritesError
-from ..core.library import load_library
-from ..core.transition_store import has_transitions
+from ..core.io.library import load_library
+from ..core.io.transition_store import has_transitions
 
 __all__ = ["library_item", "library_abspath", "stored_path", "active_library", "add_library", "remove_library",
            "open_library", "actor_library", "forget_cache", "relative_paths", "footage_library", "register", "unregister"]

@@ -19,7 +19,7 @@ import shutil
 
 import bpy
 
-from ..core.atomic import make_temp
+from ..core.io.atomic import make_temp
 from ..core.errors import VideoSpritesError
 from ..core.progress import check_cancel, report
 from . import actors, plate

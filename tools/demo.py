@@ -108,7 +108,7 @@ def build_scene(blend, library, camera_json, frames=SCENE_FRAMES, seed=0, time_l
     import bpy
 
     pkg = _package()
-    from video_sprites.core.bake import plate_path
+    from video_sprites.core.playback.bake import plate_path
     from video_sprites.scene import actors, camera, constraint_rows, libraries, plate
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -194,7 +194,7 @@ def pictures(report, out, docs=False):
     """``demo_frame.png`` (a rendered frame where all three are in view) and ``convergence.png``."""
     import cv2
 
-    from video_sprites.core.plot import convergence_plot
+    from video_sprites.core.pictures.plot import convergence_plot
 
     made = []
     if report.solution is not None and report.solution.history:
@@ -252,7 +252,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     started = time.perf_counter()
     _package()
-    from video_sprites import animate, cli
+    from video_sprites import cli
+    from video_sprites.cli.commands import animate
 
     out = os.path.abspath(args.out)
     if os.path.isdir(out):

@@ -23,7 +23,7 @@ installed_addon : str, session
 addon : module, function
     The installed add-on's package (``bl_ext.user_default.video_sprites``),
     enabled. Its submodules are reached as attributes after importing them,
-    e.g. ``importlib.import_module(addon.__name__ + ".core.library")``.
+    e.g. ``importlib.import_module(addon.__name__ + ".core.io.library")``.
     Operators are reached as ``bpy.ops.video_sprites.<name>``.
 motion_library : str, session
     A 2,000-sprite synthetic motion library with transitions
@@ -119,7 +119,6 @@ def addon(installed_addon):
 
 @pytest.fixture(scope="session")
 def motion_library(tmp_path_factory):
-    sys.path.insert(0, str(REPO / "tests" / "core"))
     from motion_library import make_motion_library
 
     path = tmp_path_factory.mktemp("motion") / "walk.sprites"

@@ -1,17 +1,14 @@
 """Sprite actors: Add Sprite Actor, the plane and its material, facing the camera, the preview handler."""
 
 import importlib
-import os
 import shutil
-import sys
 
 import numpy as np
 import pytest
 
 import bpy
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import make_motion_library, write_tiny_library  # noqa: E402
+from motion_library import make_motion_library, write_tiny_library
 
 ADDON_PREFIX = "bl_ext.user_default.video_sprites"
 
@@ -279,7 +276,7 @@ def test_choosing_another_library_in_the_panel_resizes_the_plane(addon, tmp_path
     obj = bpy.context.active_object
     width = obj.dimensions.x
     big_path = tmp_path / "big.sprites"
-    core_writer = importlib.import_module(addon.__name__ + ".core.library_writer")
+    core_writer = importlib.import_module(addon.__name__ + ".core.io.library_writer")
     raster = {"width": 16, "height": 16, "metres_per_pixel": 0.05, "ground_row": 15}
     with core_writer.LibraryWriter(str(big_path), raster, 30.0, {"path": "big"}, {}) as w:
         for t in range(4):

@@ -13,7 +13,6 @@ import importlib
 import math
 import os
 import signal
-import sys
 import threading
 
 import cv2
@@ -22,8 +21,7 @@ import pytest
 
 import bpy
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import WALK_SPEED  # noqa: E402
+from motion_library import WALK_SPEED
 
 pytestmark = pytest.mark.slow
 

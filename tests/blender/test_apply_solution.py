@@ -2,8 +2,6 @@
 
 import importlib
 import json
-import os
-import sys
 from types import SimpleNamespace
 
 import numpy as np
@@ -11,8 +9,7 @@ import pytest
 
 import bpy
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import write_tiny_library  # noqa: E402
+from motion_library import write_tiny_library
 
 SPRITE = "video_sprites_actor.sprite"
 
@@ -177,7 +174,7 @@ def test_a_malformed_track_names_the_actor_and_keys_nothing(addon, library):
 
 def test_apply_tracks_takes_actor_solutions(addon, library):
     apply = mod(addon, "scene.apply_solution")
-    solution = mod(addon, "core.solution")
+    solution = mod(addon, "core.search.solve")
     a = make_actor(addon, "A", (0.1, 0.1, 0.0))
     tr = track("A", n=10)
     sol = solution.ActorSolution("A", library.path, 0, tr.frames, tr.sprites, tr.positions,
@@ -206,7 +203,7 @@ def solution_dict(library, tracks):
 
 def test_store_and_reload_the_solution(addon, library, tmp_path):
     apply = mod(addon, "scene.apply_solution")
-    Solution = mod(addon, "core.solution").Solution
+    Solution = mod(addon, "core.search.solve").Solution
     image_to_rgba = mod(addon, "scene.images").image_to_rgba
     scene = bpy.context.scene
     make_actor(addon, "A", (0.0, 0.0, 0.0))

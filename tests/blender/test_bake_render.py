@@ -25,8 +25,7 @@ import scipy.sparse as sp
 
 import bpy
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from unwritable import read_only  # noqa: E402
+from unwritable import read_only
 
 pytestmark = pytest.mark.slow
 
@@ -44,7 +43,7 @@ def _mod(addon, name):
     return importlib.import_module(f"{addon.__name__}.{name}")
 
 
-def VideoSpritesError(addon):  # noqa: N802 - reads as the exception it returns
+def VideoSpritesError(addon):
     return _mod(addon, "core.errors").VideoSpritesError
 
 
@@ -53,7 +52,7 @@ def _write_library(core, dest, colour, n=60):
 
     It records the footage camera and a flat grey background, as extraction would.
     """
-    LibraryWriter = core("library_writer").LibraryWriter
+    LibraryWriter = core("io.library_writer").LibraryWriter
     h, w = RASTER["height"], RASTER["width"]
     with LibraryWriter(dest, RASTER, FPS, {"path": "test"}, {"test": "bake_render"},
                        camera=_core_camera(core).to_json()) as wr:
@@ -68,7 +67,7 @@ def _write_library(core, dest, colour, n=60):
             wr.add(rgba, shadow, (SPEED / FPS * i, 0.0), (0.24, 0.44), i)
         wr.finish(mirror=True, camera_right=(1.0, 0.0),
                   background=np.full((SIZE[1], SIZE[0], 3), PLATE_RGB[::-1], np.uint8))
-    lib = core("library").load_library(dest)
+    lib = core("io.library").load_library(dest)
     m = len(lib)
     succ = lib.successor.astype(np.int64)
     rows, cols, vals = [], [], []
@@ -79,12 +78,12 @@ def _write_library(core, dest, colour, n=60):
         if base >= 9:  # back one gait period, same phase: walk on for ever
             rows.append(i), cols.append(i - 9), vals.append(0.05)
     costs = sp.csr_matrix((np.array(vals, np.float32), (rows, cols)), shape=(m, m))
-    core("transition_store").save_transitions(dest, costs, {"generator": "tests/blender/test_bake_render.py"})
+    core("io.transition_store").save_transitions(dest, costs, {"generator": "tests/blender/test_bake_render.py"})
     return lib
 
 
 def _core_camera(core):
-    camera = core("camera")
+    camera = core("extraction.camera")
     R, t = camera.look_at((0.0, -4.0, 2.4), (0.0, 0.5, 0.2))
     K = [[700.0, 0, 319.5], [0, 700.0, 179.5], [0, 0, 1]]
     return camera.Camera(SIZE, K=K, R=R, t=t)
@@ -97,7 +96,7 @@ def project(tmp_path_factory):
 
 def _build_scene(addon, root):
     """Libraries, two actors crossing, a plate, the footage camera; solved and baked; saved."""
-    core = lambda name: _mod(addon, "core." + name)  # noqa: E731
+    core = lambda name: _mod(addon, "core." + name)
     libs = {c: os.path.join(root, f"{c}.sprites") for c in COLOURS}
     for c, path in libs.items():
         if not os.path.isdir(path):
@@ -396,7 +395,7 @@ def test_camera_from_file_projects_like_the_calibration(addon, tmp_path):
         # Blender: x right from the left edge, y up from the bottom, in [0, 1]; pixel centres at half-integers
         got_u, got_v = q.x * SIZE[0] - 0.5, (1.0 - q.y) * SIZE[1] - 0.5
         assert abs(got_u - u) < 0.05 and abs(got_v - v) < 0.05, (p, (got_u, got_v), (u, v))
-    topdown = _mod(addon, "core.camera").Camera(SIZE, metres_per_pixel=0.01)
+    topdown = _mod(addon, "core.extraction.camera").Camera(SIZE, metres_per_pixel=0.01)
     with pytest.raises(VideoSpritesError(addon), match="top-down"):
         _mod(addon, "scene.camera").camera_from_file(scene, topdown, name="Other")
     assert "Other" not in bpy.data.objects

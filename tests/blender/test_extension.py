@@ -120,12 +120,12 @@ def test_bundled_wheels_import_from_the_extension_site_packages(addon, blender_u
     assert proc.stdout.split() == ["4.11.0", "1.17.1", "True"]  # ximgproc: the contrib build
 
     # And inside Blender, the add-on's core (which imports them) loads.
-    importlib.import_module(addon.__name__ + ".core.library")
+    importlib.import_module(addon.__name__ + ".core.io.library")
 
 
 def test_cli_command_is_registered_and_lists_subcommands(addon, capsys):
     registration = importlib.import_module(addon.__name__ + ".registration")
-    core_cli = importlib.import_module(addon.__name__ + ".core.cli")
+    core_cli = importlib.import_module(addon.__name__ + ".cli")
     assert type(registration._cli_handle).__name__ == "PyCapsule"
     capsys.readouterr()
     assert registration._cli_handler(["--help"]) == 0

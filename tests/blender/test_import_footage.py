@@ -2,18 +2,16 @@
 
 import importlib
 import os
-import sys
 
 import bpy
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import write_tiny_library  # noqa: E402
+from motion_library import write_tiny_library
 
 
 @pytest.fixture
 def clip(addon, tmp_path):
-    synth = importlib.import_module(addon.__name__ + ".core.synth")
+    synth = importlib.import_module(addon.__name__ + ".core.synth.clip")
     out = tmp_path / "walk.mp4"
     synth.synthesize(out, frames=40, seed=2, size=(320, 240))
     return out
@@ -27,7 +25,7 @@ def test_import_footage_creates_library_on_scene(addon, clip, tmp_path):
     assert len(libs) == 1
     item = libs[0]
     assert item.name == "walk.sprites"
-    library = importlib.import_module(addon.__name__ + ".core.library")
+    library = importlib.import_module(addon.__name__ + ".core.io.library")
     lib = library.load_library(item.path)
     assert item.count == len(lib) > 0
     assert lib.mirrored.any()

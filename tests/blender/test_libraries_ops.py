@@ -2,7 +2,6 @@
 
 import importlib
 import os
-import sys
 import types
 
 import numpy as np
@@ -10,8 +9,7 @@ import pytest
 
 import bpy
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import write_tiny_library  # noqa: E402
+from motion_library import write_tiny_library
 
 
 def scene_mod(addon, name):
@@ -25,7 +23,7 @@ def rows():
 
 def write_library_at(addon, dest, fps, n=4):
     """A few blank sprites at frame rate ``fps`` (the add-on's own writer)."""
-    writer = importlib.import_module(addon.__name__ + ".core.library_writer").LibraryWriter
+    writer = importlib.import_module(addon.__name__ + ".core.io.library_writer").LibraryWriter
     raster = {"width": 8, "height": 8, "metres_per_pixel": 0.01, "ground_row": 6}
     with writer(str(dest), raster, fps, {"path": "blank"}, {}) as w:
         for t in range(n):

@@ -3,15 +3,12 @@ operator is registered, for each state a panel has (no actor, an actor with each
 constraint, a solved scene, the tag browser)."""
 
 import importlib
-import os
-import sys
 
 import pytest
 
 import bpy
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import make_motion_library  # noqa: E402
+from motion_library import make_motion_library
 
 
 class _Props:

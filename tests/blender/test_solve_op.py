@@ -9,7 +9,6 @@ import importlib
 import json
 import math
 import os
-import sys
 import time
 import types
 
@@ -18,8 +17,7 @@ import pytest
 
 import bpy
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import WALK_SPEED  # noqa: E402
+from motion_library import WALK_SPEED
 
 pytestmark = pytest.mark.slow
 

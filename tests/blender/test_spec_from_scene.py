@@ -4,7 +4,6 @@ import importlib
 import math
 import os
 import shutil
-import sys
 
 import numpy as np
 import pytest
@@ -12,8 +11,7 @@ import pytest
 import bpy
 from mathutils import Matrix, Vector
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import make_motion_library  # noqa: E402
+from motion_library import make_motion_library
 
 LIB = "walk.sprites"
 
@@ -99,7 +97,7 @@ def parse_with_core(addon, data, walk_library):
     if not core_knows_ids(addon):
         data = dict(data, constraints=[{k: v for k, v in c.items() if k != "id"} for c in data["constraints"]])
     try:
-        resolve = module(addon, "core.resolve")
+        resolve = module(addon, "core.spec.resolve")
     except ImportError:
         resolve = None
     if resolve is not None:
@@ -107,12 +105,12 @@ def parse_with_core(addon, data, walk_library):
         assert [os.path.normpath(p) for p in resolved.paths] == sorted({a["library"] for a in data["actors"]})
         spec = resolved.spec
     else:
-        spec_mod = module(addon, "core.spec")
-        lib = module(addon, "core.library").load_library(walk_library)
+        spec_mod = module(addon, "core.spec.parse")
+        lib = module(addon, "core.io.library").load_library(walk_library)
         paths = sorted({a["library"] for a in data["actors"]})
         indexed = dict(data, actors=[dict(a, library=paths.index(a["library"])) for a in data["actors"]])
         spec = spec_mod.parse_spec(indexed, library_count=len(paths), library_tags=[set(lib.tags)] * len(paths))
-    assert isinstance(spec, module(addon, "core.spec").AnimationSpec)
+    assert isinstance(spec, module(addon, "core.spec.parse").AnimationSpec)
     assert spec.fps == pytest.approx(data["fps"])
     if core_knows_ids(addon):
         assert [c.id for c in spec.constraints] == [c["id"] for c in data["constraints"]]
@@ -120,7 +118,7 @@ def parse_with_core(addon, data, walk_library):
 
 
 def core_knows_ids(addon):
-    spec_mod = module(addon, "core.spec")
+    spec_mod = module(addon, "core.spec.parse")
     probe = {"actors": [{"name": "a", "start": [0, 0], "length": 5}],
              "constraints": [{"type": "speed", "actor": "a", "id": "x"}], "fps": 30}
     try:

@@ -3,7 +3,6 @@
 import importlib
 import json
 import os
-import sys
 import threading
 import types
 
@@ -12,8 +11,7 @@ import pytest
 
 import bpy
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "core"))
-from motion_library import write_tiny_library  # noqa: E402
+from motion_library import write_tiny_library
 
 
 def core(addon, name):

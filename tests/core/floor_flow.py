@@ -66,7 +66,7 @@ def floor_motion(frames, t, steps, avoid, radius=45.0):
 
 def picture_positions(lib, offsets):
     """Frame -> a sprite's ground point in that frame's picture (pixels), for a registered top-down library."""
-    from core.camera import Camera
+    from core.extraction.camera import Camera
 
     cam = Camera.from_json(lib.camera)
     return {int(f): cam.shifted(offsets[int(f)]).project(np.array([[g[0], g[1], 0.0]]))[0]

@@ -11,11 +11,11 @@ import time
 
 import numpy as np
 
-from core.camera import Camera
-from core.extract import ExtractOptions, extract
-from core.library import load_library, save_tags
-from core.synth import synthesize
-from core.transitions import find_transitions
+from core.extraction.camera import Camera
+from core.extraction.extract import ExtractOptions, extract
+from core.io.library import load_library, save_tags
+from core.synth.clip import synthesize
+from core.transitions.find import find_transitions
 
 __all__ = ["make_footage_library", "footage_library"]
 

@@ -14,9 +14,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from core.library import load_library
-from core.library_writer import LibraryWriter
-from core.transition_store import save_transitions
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
+from core.io.transition_store import save_transitions
 
 __all__ = ["make_motion_library", "WALK_SPEED", "RUN_SPEED", "circle", "scene_a", "scene_b", "scene_c", "scene_d",
            "scene_e", "scene_f", "solve_scene"]
@@ -273,8 +273,8 @@ def scene_f(side=8, spacing=0.5, frames=100, d_min=0.2):
 
 def solve_scene(spec_dict, library, seed=0, **optimizer):
     """Parse a scene spec against one library and solve it; returns (result, solution dict)."""
-    from core.solution import solution_dict, solve_animation
-    from core.spec import parse_spec
+    from core.search.solve import solution_dict, solve_animation
+    from core.spec.parse import parse_spec
 
     d = dict(spec_dict)
     d["optimizer"] = dict(d.get("optimizer", {}), **{k: v for k, v in optimizer.items() if k != "method"})

@@ -2,21 +2,19 @@
 
 import json
 import os
-import sys
 
 import cv2
 import numpy as np
 import pytest
 from numpy.testing import assert_array_equal, assert_allclose
 
-from core.bake import (BAKE_JSON, bake_actor, composite_sprite, plate_path, read_bake, track_digest)
+from core.playback.bake import (BAKE_JSON, bake_actor, composite_sprite, plate_path, read_bake, track_digest)
 from core.errors import Cancelled, VideoSpritesError
-from core.library import load_library
-from core.library_writer import LibraryWriter
-from core.solution import ActorSolution
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
+from core.search.solve import ActorSolution
 
-sys.path.insert(0, os.path.dirname(__file__))
-from unwritable import read_only  # noqa: E402
+from unwritable import read_only
 
 RASTER = {"width": 6, "height": 8, "metres_per_pixel": 0.05, "ground_row": 6}
 
@@ -115,7 +113,7 @@ def test_bake_writes_one_straight_alpha_png_per_step(lib, tmp_path):
 
 
 def test_bake_with_dissolve_blends_only_the_frame_after_each_jump(lib, tmp_path):
-    from core.dissolve import dissolve_jumps
+    from core.playback.dissolve import dissolve_jumps
     folder = tmp_path / "walker"
     seq = [2, 3, 0, 1, 1]  # 3 -> 0 jumps (3's successor is 4); 0 -> 1 is natural; 1 -> 1 holds
     rec = bake_actor(_actor(seq), lib, str(folder), dissolve=True)
@@ -241,9 +239,9 @@ def test_plate_path_is_the_background_png_when_there_is_one(lib):
 
 @pytest.mark.slow
 def test_extraction_saves_the_temporal_median_background_with_the_library(tmp_path):
-    from core.camera import Camera
-    from core.extract import ExtractOptions, extract
-    from core.synth import SynthScene, synthesize
+    from core.extraction.camera import Camera
+    from core.extraction.extract import ExtractOptions, extract
+    from core.synth.clip import SynthScene, synthesize
 
     clip = tmp_path / "walk.mp4"
     truth = synthesize(clip, frames=300, seed=4, size=(320, 240), background="plate")

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from core.calibration import calibrate_checkerboard, calibrate_ground_points, read_ground_points
-from core.camera import Camera, load_camera, look_at
+from core.extraction.calibration import calibrate_checkerboard, calibrate_ground_points, read_ground_points
+from core.extraction.camera import Camera, load_camera, look_at
 from core.errors import VideoSpritesError
 
 REPO = Path(__file__).resolve().parents[2]

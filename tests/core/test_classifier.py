@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from core.classifier import (LinearStage, TwoStageClassifier, cross_validate, fit_logistic, read_labels,
+from core.transitions.classifier import (LinearStage, TwoStageClassifier, cross_validate, fit_logistic, read_labels,
                              sample_default_pairs, write_labels)
 from core.errors import VideoSpritesError
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from core import cli
-from core.errors import Cancelled, VideoSpritesError
+from video_sprites import cli
+from video_sprites.core.errors import Cancelled, VideoSpritesError
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -35,7 +35,6 @@ def test_unknown_subcommand_is_one_line_and_exit_2():
     assert proc.stdout == ""
 
 
-@pytest.mark.skipif("synth" not in cli.COMMANDS, reason="no synth subcommand yet")
 def test_bad_synth_argument_is_one_line_and_nonzero():
     proc = _cli("synth", "--frames", "abc")
     assert proc.returncode != 0
@@ -45,7 +44,8 @@ def test_bad_synth_argument_is_one_line_and_nonzero():
 
 @pytest.mark.parametrize("name", sorted(cli.COMMANDS))
 def test_every_subcommand_rejects_bad_arguments_in_one_line(name):
-    for args in (["--no-such-option"], []):
+    # animate may run on the .blend Blender has open, so no arguments is not an argument error
+    for args in (["--no-such-option"], []) if name != "animate" else (["--no-such-option"],):
         proc = _cli(name, *args)
         assert proc.returncode == 2, (name, args, proc.stderr)
         (line,) = proc.stderr.splitlines()
@@ -71,8 +71,8 @@ def fake_command(monkeypatch):
     def run(args):
         return state["run"](args)
 
-    # core.cli loads "core.commands.<name>"; a module already in sys.modules is used as is.
-    monkeypatch.setitem(sys.modules, "core.commands._test_fake", _command_module(run))
+    # cli loads "video_sprites.cli.commands.<name>"; a module already in sys.modules is used as is.
+    monkeypatch.setitem(sys.modules, "video_sprites.cli.commands._test_fake", _command_module(run))
     monkeypatch.setattr(cli, "COMMANDS", {"fake": "_test_fake"})
     return state
 

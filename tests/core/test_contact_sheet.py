@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from core.contact_sheet import contact_sheet, write_contact_sheet
+from core.pictures.contact_sheet import contact_sheet, write_contact_sheet
 from core.errors import VideoSpritesError
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from core.dissolve import DISSOLVE_FRAMES, dissolve_jumps
+from core.playback.dissolve import DISSOLVE_FRAMES, dissolve_jumps
 from core.errors import VideoSpritesError
 
 # five sprites: 0 -> 1 -> 2 (end of run), 3 -> 4 (end of run)

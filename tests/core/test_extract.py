@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from core.camera import Camera
+from core.extraction.camera import Camera
 from core.errors import Cancelled, VideoSpritesError
-from core.extract import ExtractOptions, extract
-from core.keying import apply_key, fit_key
-from core.library import load_library
-from core.subjects import find_subjects, subject_alpha
-from core.synth import synthesize
+from core.extraction.extract import ExtractOptions, extract
+from core.extraction.keying import apply_key, fit_key
+from core.io.library import load_library
+from core.extraction.subjects import find_subjects, subject_alpha
+from core.synth.clip import synthesize
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +136,7 @@ def _cutout_clip(folder, cam, grounds, height=0.5):
 
 @pytest.mark.parametrize("x", [0.0, -0.6])
 def test_billboard_height_independent_of_depth(tmp_path, x):
-    from core.synth_scene import synth_camera
+    from core.synth.scene import synth_camera
 
     cam = synth_camera((640, 480))
     grounds = [(x, y) for y in np.linspace(-0.4, 1.6, 10)]
@@ -176,7 +176,7 @@ def test_border_frames_dropped_and_counted(green_library):
 
 
 def test_library_contents(green_library, green_clip):
-    from core.library import file_sha256
+    from core.io.library import file_sha256
 
     lib, result, truth = green_library
     assert lib.rgba.shape[1:] == (lib.raster["height"], lib.raster["width"], 4)

@@ -9,10 +9,10 @@ import cv2
 import numpy as np
 import pytest
 
-from core.atomic import atomic_write_json
+from core.io.atomic import atomic_write_json
 from core.errors import VideoSpritesError
-from core.extract import ExtractOptions, extract
-from core.footage import open_footage
+from core.extraction.extract import ExtractOptions, extract
+from core.extraction.footage import open_footage
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -140,7 +140,7 @@ def test_printf_pattern_and_folder_read_the_same_frames(tmp_path):
     a = extract(str(shots / "f_%03d.png"), str(tmp_path / "a"))
     b = extract(str(shots), str(tmp_path / "b"))
     assert a.kept == b.kept == [12]
-    from core.library import load_library
+    from core.io.library import load_library
     np.testing.assert_array_equal(load_library(tmp_path / "a").rgba, load_library(tmp_path / "b").rgba)
 
 

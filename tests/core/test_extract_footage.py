@@ -5,8 +5,8 @@ import os
 import numpy as np
 import pytest
 
-from core.extract import ExtractOptions, extract
-from core.library import load_library
+from core.extraction.extract import ExtractOptions, extract
+from core.io.library import load_library
 
 FOOTAGE = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "footage")
 

@@ -3,21 +3,19 @@ model, and registering a camera that moves."""
 
 import json
 import os
-import sys
 
 import cv2
 import numpy as np
 import pytest
 
-from core.camera import Camera, FrameRegistrar, load_camera
+from core.extraction.camera import Camera, FrameRegistrar, load_camera
 from core.errors import VideoSpritesError
-from core.extract import ExtractOptions, extract
-from core.library import load_library
-from core.library_writer import LibraryWriter
-from core.synth import render_topdown
+from core.extraction.extract import ExtractOptions, extract
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
+from core.synth.clip import render_topdown
 
-sys.path.insert(0, os.path.dirname(__file__))
-from floor_flow import floor_motion, grey_frames, picture_positions  # noqa: E402
+from floor_flow import floor_motion, grey_frames, picture_positions
 
 MPP = 0.00125  # the synthetic floor's true scale: 1.25 mm per pixel
 ARENA = (0, 120, 320, 120)  # 320 px across the picture: 0.40 m
@@ -237,7 +235,7 @@ def test_textureless_background_cannot_be_registered(tmp_path):
 def test_calibrated_camera_refuses_registration(static_clip, tmp_path):
     folder, _ = static_clip
     cam = tmp_path / "cam.json"
-    from core.synth_scene import synth_camera
+    from core.synth.scene import synth_camera
     synth_camera((320, 240)).save(cam)
     with pytest.raises(VideoSpritesError, match="calibrated camera is fixed to the floor"):
         extract(str(folder), str(tmp_path / "lib"), camera=str(cam), options=ExtractOptions(register="on", stop=20))

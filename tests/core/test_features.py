@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from core.features import FEATURE_NAMES, SpriteFeatures, compute_features, small_raster_shape, smoothed_velocity
-from core.library import load_library
-from core.library_writer import LibraryWriter
+from core.transitions.features import FEATURE_NAMES, SpriteFeatures, compute_features, small_raster_shape, smoothed_velocity
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
 
 RASTER = {"width": 40, "height": 60, "metres_per_pixel": 0.02, "ground_row": 58}
 

@@ -3,8 +3,6 @@ sequences and the reasons a path is left unwalked."""
 
 import copy
 import json
-import os
-import sys
 import time
 
 import numpy as np
@@ -12,19 +10,18 @@ import pytest
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
-from core.control_costs import (Batch, CostModel, footage_motion, jump_spacing, jump_stats, path_tightest_turn,
+from core.costs.model import (Batch, CostModel, footage_motion, jump_spacing, jump_stats, path_tightest_turn,
                                 typical_jump_cost)
 from core.errors import Cancelled, VideoSpritesError
-from core.library import load_library
-from core.library_writer import LibraryWriter
-from core.optimize import ApproxPaths, _move, candidates, grow_search, part_batch, random_sequence
-from core.shortest_paths import TransitionGraph, load_or_compute_paths
-from core.solution import Solution, solution_dict, solve_animation
-from core.spec import parse_spec
-from core.transition_store import load_transitions, save_transitions
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
+from core.search.replacement import ApproxPaths, _move, candidates, grow_search, part_batch, random_sequence
+from core.search.shortest_paths import TransitionGraph, load_or_compute_paths
+from core.search.solve import Solution, solution_dict, solve_animation
+from core.spec.parse import parse_spec
+from core.io.transition_store import load_transitions, save_transitions
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import circle, make_motion_library  # noqa: E402
+from motion_library import circle, make_motion_library
 
 RASTER = {"width": 4, "height": 4, "metres_per_pixel": 0.02, "ground_row": 3}
 

@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 
-from core.camera import FrameRegistrar
+from core.extraction.camera import FrameRegistrar
 from core.errors import VideoSpritesError
-from core.mosaic import BackgroundMosaic
+from core.extraction.mosaic import BackgroundMosaic
 
 
 def _floor(shape=(400, 500), seed=0):

@@ -1,24 +1,22 @@
 """Motion model, control costs and shortest-path sets, checked against hand computations."""
 
 import os
-import sys
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
 from numpy.testing import assert_allclose, assert_array_equal
 
-from core.control_costs import _DIRECT_MEMBERS, Batch, CostModel, polyline_distance
-from core.library import load_library
-from core.library_writer import LibraryWriter
-from core.motion import held_index, positions, step_frames
-from core.optimize import ApproxPaths, _move, _siblings, _stack, candidates, part_batch, random_sequence
-from core.shortest_paths import TransitionGraph, load_or_compute_paths
-from core.spec import parse_spec
-from core.transition_store import load_transitions, save_transitions
+from core.costs.model import _DIRECT_MEMBERS, Batch, CostModel, polyline_distance
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
+from core.costs.motion import held_index, positions, step_frames
+from core.search.replacement import ApproxPaths, _move, _siblings, _stack, candidates, part_batch, random_sequence
+from core.search.shortest_paths import TransitionGraph, load_or_compute_paths
+from core.spec.parse import parse_spec
+from core.io.transition_store import load_transitions, save_transitions
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import make_motion_library  # noqa: E402
+from motion_library import make_motion_library
 
 RASTER = {"width": 4, "height": 4, "metres_per_pixel": 0.02, "ground_row": 3}
 

@@ -7,14 +7,12 @@ transitions), with solves that stop by patience rather than by the clock;
 """
 
 import os
-import sys
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import solution_cost, solution_positions, solve_scene  # noqa: E402
-from mouse_scenes import FOOTAGE, mouse_scene_a, mouse_scene_b, mouse_scene_c  # noqa: E402
+from motion_library import solution_cost, solution_positions, solve_scene
+from mouse_scenes import FOOTAGE, mouse_scene_a, mouse_scene_b, mouse_scene_c
 
 pytestmark = [pytest.mark.slow, pytest.mark.footage]
 
@@ -24,9 +22,9 @@ def lib(tmp_path_factory):
     path = os.path.join(FOOTAGE, "openfield_mouse.mp4")
     if not os.path.exists(path):
         pytest.skip(f"{path} not present (the shared footage folder is optional)")
-    from core.extract import ExtractOptions, extract
-    from core.library import load_library
-    from core.transitions import find_transitions
+    from core.extraction.extract import ExtractOptions, extract
+    from core.io.library import load_library
+    from core.transitions.find import find_transitions
     res = extract(path, str(tmp_path_factory.mktemp("mouse") / "lib"), options=ExtractOptions(mirror=True))
     find_transitions(res.libraries[0])
     return load_library(res.libraries[0])

@@ -40,10 +40,12 @@ core = importlib.import_module("video_sprites.core")
 def fail(name):
     raise
 
-names = ["video_sprites.core"]
-for info in pkgutil.walk_packages(core.__path__, "video_sprites.core.", onerror=fail):
-    importlib.import_module(info.name)
-    names.append(info.name)
+cli = importlib.import_module("video_sprites.cli")
+names = ["video_sprites.core", "video_sprites.cli"]
+for top, path in (("video_sprites.core.", core.__path__), ("video_sprites.cli.", cli.__path__)):
+    for info in pkgutil.walk_packages(path, top, onerror=fail):
+        importlib.import_module(info.name)
+        names.append(info.name)
 leaked = sorted(m for m in sys.modules if m.split(".")[0] in BLOCKED)
 assert not leaked, leaked
 print("\n".join(names))
@@ -62,7 +64,7 @@ def test_every_core_module_imports_without_blender():
     expected = {"video_sprites.core." + p.relative_to(REPO / "core").with_suffix("").as_posix().replace("/", ".")
                 for p in (REPO / "core").rglob("*.py") if p.name != "__init__.py"}
     assert expected <= imported, f"not imported: {sorted(expected - imported)}"
-    assert "video_sprites.core.cli" in imported
+    assert {"video_sprites.cli", "video_sprites.cli.commands.solve", "video_sprites.cli.commands.animate"} <= imported
 
 
 def test_blocker_really_blocks_bpy():

@@ -1,25 +1,22 @@
 """The replacement optimizer, beam search, the solve command and its errors."""
 
 import json
-import os
-import sys
 
 import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from core import cli
-from core.beam import beam_search
+from video_sprites import cli
+from core.search.beam import beam_search
 from core.errors import Cancelled, VideoSpritesError
-from core.library import load_library
-from core.library_writer import LibraryWriter
-from core.optimize import assemble_rows, fit_lengths, formation_stages
-from core.solution import solution_dict, solve_animation
-from core.spec import parse_spec
-from core.transition_store import load_transitions
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
+from core.search.replacement import assemble_rows, fit_lengths, formation_stages
+from core.search.solve import solution_dict, solve_animation
+from core.spec.parse import parse_spec
+from core.io.transition_store import load_transitions
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import make_motion_library  # noqa: E402
+from motion_library import make_motion_library
 
 SPEC = {"time_unit": "seconds",
         "actors": [{"name": "hamster", "start": [0.0, 0.0], "length": 3}],
@@ -100,7 +97,7 @@ def test_failed_tries_grow_into_sibling_batches(lib, monkeypatch, fixed):
     # After runs of failures, middle pieces of several lengths sharing a head (fixed
     # start) or a tail (fixed end) are scored together; what they keep must still be
     # what the total says.
-    import core.optimize as op
+    import core.search.replacement as op
     sizes = []
     name = "_siblings" if fixed == "start" else "_stack"
     real = getattr(op, name)

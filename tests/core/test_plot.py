@@ -8,7 +8,7 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from core.errors import VideoSpritesError
-from core.plot import _CURVE, convergence_plot, write_png
+from core.pictures.plot import _CURVE, convergence_plot, write_png
 
 
 def _curve(img):

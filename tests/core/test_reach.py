@@ -1,20 +1,17 @@
 """The path-reaching start (core.reach): walks a path to its end, on the model's own cost."""
 
-import os
-import sys
 
 import numpy as np
 import pytest
 
-from core.beam import beam_search
-from core.control_costs import Batch, CostModel
-from core.reach import path_term, reach_search
-from core.shortest_paths import TransitionGraph
-from core.spec import parse_spec
-from core.transition_store import load_transitions
+from core.search.beam import beam_search
+from core.costs.model import Batch, CostModel
+from core.search.reach import path_term, reach_search
+from core.search.shortest_paths import TransitionGraph
+from core.spec.parse import parse_spec
+from core.io.transition_store import load_transitions
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import circle, make_motion_library, solution_cost, solve_scene  # noqa: E402
+from motion_library import circle, make_motion_library, solution_cost, solve_scene
 
 
 @pytest.fixture(scope="module")

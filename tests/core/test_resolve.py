@@ -2,17 +2,15 @@
 
 import copy
 import os
-import sys
 
 import pytest
 
-import core.resolve as resolve_mod
+import core.spec.resolve as resolve_mod
 from core.errors import SpecError, VideoSpritesError
-from core.library import load_library, save_tags
-from core.resolve import ResolvedSpec, resolve_spec
+from core.io.library import load_library, save_tags
+from core.spec.resolve import ResolvedSpec, resolve_spec
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import write_tiny_library  # noqa: E402
+from motion_library import write_tiny_library
 
 
 @pytest.fixture(scope="module")

@@ -4,16 +4,13 @@ Reduced sizes (a 6,000-sprite library, short sequences, 16 actors for (f));
 ``bench/bench_scenes.py`` runs the full-size versions and prints times.
 """
 
-import os
-import sys
 
 import numpy as np
 import pytest
 
-from core.control_costs import polyline_distance
+from core.costs.model import polyline_distance
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import (make_motion_library, scene_a, scene_b, scene_c, scene_d, scene_e,  # noqa: E402
+from motion_library import (make_motion_library, scene_a, scene_b, scene_c, scene_d, scene_e,
                             scene_f, solution_cost, solution_positions, solve_scene)
 
 pytestmark = pytest.mark.slow

@@ -6,17 +6,14 @@ found no way on into tagged sprites). ``bench/bench_scenes.py --footage 17000``
 runs every scene on about 30,000 such sprites and prints times.
 """
 
-import os
-import sys
 
 import numpy as np
 import pytest
 
-from core.control_costs import polyline_distance
+from core.costs.model import polyline_distance
 
-sys.path.insert(0, os.path.dirname(__file__))
-from footage_library import footage_scene_a, make_footage_library  # noqa: E402
-from motion_library import (scene_b, scene_c, scene_d, scene_e, scene_f,  # noqa: E402
+from footage_library import footage_scene_a, make_footage_library
+from motion_library import (scene_b, scene_c, scene_d, scene_e, scene_f,
                             solution_cost, solution_positions, solve_scene)
 
 pytestmark = pytest.mark.slow

@@ -2,8 +2,6 @@
 
 import copy
 import json
-import os
-import sys
 import time
 
 import numpy as np
@@ -11,12 +9,11 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from core.errors import Cancelled, VideoSpritesError
-from core.solution import (ActorSolution, Solution, _Snapshots, _jsonable, load_solution, snapshot,
+from core.search.solve import (ActorSolution, Solution, _Snapshots, _jsonable, load_solution, snapshot,
                            solution_dict, solve_animation, write_solution)
-from core.spec import parse_spec
+from core.spec.parse import parse_spec
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import make_motion_library  # noqa: E402
+from motion_library import make_motion_library
 
 SPEC = {"time_unit": "seconds",
         "actors": [{"name": "left", "start": [-0.5, 0.0], "length": 2},

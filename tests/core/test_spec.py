@@ -7,7 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from core.errors import SpecError, VideoSpritesError
-from core.spec import (CollisionSpec, FrameSpec, LocationSpec, PathSpec, library_refs, parse_spec)
+from core.spec.parse import (CollisionSpec, FrameSpec, LocationSpec, PathSpec, library_refs, parse_spec)
 
 BASE = {
     "time_unit": "seconds",

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
-from core.sprite_sheet import sprite_strip
+from core.pictures.sprite_sheet import sprite_strip
 
 
 def _sprites(n=20, h=16, w=8):

@@ -10,10 +10,10 @@ import numpy as np
 import numpy.testing as npt
 import pytest
 
-from core.camera import Camera
+from core.extraction.camera import Camera
 from core.errors import Cancelled, VideoSpritesError
-from core.synth import SynthScene, load_truth, render_frames, synthesize, truth_arrays
-from core.synth_creature import gait_parameters
+from core.synth.clip import SynthScene, load_truth, render_frames, synthesize, truth_arrays
+from core.synth.creature import gait_parameters
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PYTHON = sys.executable
@@ -353,7 +353,7 @@ def test_other_sizes_see_the_same_scene():
 
 
 def test_ellipsoid_outline_is_the_exact_projection():
-    from core.synth_scene import AA_INSET, _ellipsoid_outlines, projection_matrix, synth_camera
+    from core.synth.scene import AA_INSET, _ellipsoid_outlines, projection_matrix, synth_camera
 
     cam = synth_camera((320, 240))
     rng = np.random.default_rng(0)

@@ -1,6 +1,5 @@
 """Pose-group tags: source-frame ranges in, sprite indices (mirrors included) out."""
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -10,11 +9,10 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from core.errors import VideoSpritesError
-from core.library import load_library
-from core.tags import parse_frame_ranges, tag_frames, untag
+from core.io.library import load_library
+from core.io.tags import parse_frame_ranges, tag_frames, untag
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import write_tiny_library  # noqa: E402
+from motion_library import write_tiny_library
 
 REPO = Path(__file__).resolve().parents[2]
 

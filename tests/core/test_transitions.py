@@ -9,16 +9,14 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from core.errors import Cancelled, VideoSpritesError
-from core.labelling import LabelSession, cut_strip, least_certain_pairs
-from core.library import load_library
-from core.library_writer import LibraryWriter
-from core.transition_store import load_transitions
-import sys
+from core.transitions.labelling import LabelSession, cut_strip, least_certain_pairs
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
+from core.io.transition_store import load_transitions
 
-sys.path.insert(0, os.path.dirname(__file__))
-from motion_library import write_tiny_library  # noqa: E402
+from motion_library import write_tiny_library
 
-from core.transitions import (NO_TRANSITIONS, find_transitions, predecessors, structure_image,
+from core.transitions.find import (NO_TRANSITIONS, find_transitions, predecessors, structure_image,
                               transition_costs)
 
 FOOTAGE = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "footage", "kenney_female_person")
@@ -268,7 +266,7 @@ def test_costs_are_equation_1_of_the_stage_2_differences(tmp_path):
     dest = write_tiny_library(str(tmp_path / "lib"), n=30)
     lib = load_library(dest)
     res = find_transitions(lib, write=False)
-    from core.features import compute_features
+    from core.transitions.features import compute_features
     feats = compute_features(lib, align=res.info["params"]["align"])
     succ = np.asarray(lib.successor)
     pred = predecessors(succ)
@@ -430,7 +428,7 @@ def test_label_session_saves_labels_with_the_library(tmp_path):
 # -- command line ----------------------------------------------------------------
 
 def test_cli_transitions(tmp_path, capsys):
-    from core.cli import main
+    from video_sprites.cli import main
     dest = write_tiny_library(str(tmp_path / "lib"))
     assert main(["transitions", dest, "--quiet", "--strictness", "1.5"]) == 0
     out = capsys.readouterr().out
@@ -455,7 +453,7 @@ def test_cli_transitions(tmp_path, capsys):
 
 
 def test_cli_bad_input_is_one_line_and_exit_1(tmp_path, capsys):
-    from core.cli import main
+    from video_sprites.cli import main
     dest = write_tiny_library(str(tmp_path / "lib"))
     assert main(["transitions", str(tmp_path / "missing"), "--quiet"]) == 1
     err = capsys.readouterr().err
@@ -483,9 +481,9 @@ def test_synthetic_footage_precision_and_recall(tmp_path):
     0.69 (the issue's target: precision 0.9 at recall 0.5). Seed 1 is checked
     here.
     """
-    from core.camera import Camera
-    from core.extract import extract
-    from core.synth import load_truth, synthesize, truth_arrays
+    from core.extraction.camera import Camera
+    from core.extraction.extract import extract
+    from core.synth.clip import load_truth, synthesize, truth_arrays
     video = str(tmp_path / "walk.mp4")
     synthesize(video, frames=600, seed=1)
     truth = load_truth(str(tmp_path / "walk.json"))
@@ -531,7 +529,7 @@ def test_synthetic_footage_precision_and_recall(tmp_path):
 # -- the footage threshold and moving repeats (issue 13) ---------------------------
 
 def test_footage_threshold_is_the_geometric_mean_of_both_scales():
-    from core.classifier import footage_threshold
+    from core.transitions.classifier import footage_threshold
     steps = np.array([1.0, 2.0, 3.0])            # median 2 -> frame-step scale 2.5
     random = np.linspace(0.0, 100.0, 10001)      # 1% quantile 1.0
     thr, info = footage_threshold(steps, random)
@@ -548,7 +546,7 @@ def test_footage_threshold_is_the_geometric_mean_of_both_scales():
 
 
 def test_repeats_are_kept_only_for_still_sprites():
-    from core.transitions import drop_moving_repeats
+    from core.transitions.find import drop_moving_repeats
     succ = np.array([1, 2, -1])
     # D(0, 1) and D(1, 2) kept: the repeat 1 -> 1 exists, C = D(2, 1) + D(1, 0)
     costs = transition_costs(succ, np.array([0, 1]), np.array([1, 2]), np.array([0.1, 0.1]))

@@ -15,9 +15,9 @@ import cv2
 import numpy as np
 import pytest
 
-from core.library import load_library
-from core.library_writer import LibraryWriter
-from core.transitions import find_transitions
+from core.io.library import load_library
+from core.io.library_writer import LibraryWriter
+from core.transitions.find import find_transitions
 
 FOOTAGE = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "footage"))
 RASTER = {"width": 96, "height": 128, "metres_per_pixel": 0.015, "ground_row": 127}
@@ -112,7 +112,7 @@ def test_fast_walk_cycle_keeps_the_right_poses(tmp_path):
 def test_slow_mouse_keeps_transitions_without_sliding_freezes(tmp_path):
     # The first 600 frames of the mouse, mirrored. Before issue 13: 35% of the
     # sprites had no transition and 12% of those kept were moving repeats.
-    from core.extract import ExtractOptions, extract
+    from core.extraction.extract import ExtractOptions, extract
     res = extract(clip("openfield_mouse.mp4"), str(tmp_path / "mouse"), options=ExtractOptions(stop=600, mirror=True))
     lib = load_library(res.libraries[0])
     found = find_transitions(lib, write=False)

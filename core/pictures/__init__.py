@@ -1,0 +1,2 @@
+"""Pictures for people: contact sheets, the convergence plot, sprite strips for tagging.
+"""

@@ -1,0 +1,189 @@
+"""Starts that reach the end of a path: a beam over sprite and place, binned along the path (issue 13).
+
+A plain beam search keeps its best few sequences by cost. On a path that the
+footage follows only by joining short runs, the best few all crowd into one
+stretch and stall together there: the sequences that would get past it cost
+more at that step and are dropped. This search keeps, at every step, the best
+``width`` sequences in every stretch of the path (bins one tolerance long),
+ranked on their cost so far less a frame at the tolerance for every tolerance
+of the way they are on (so that a sprite standing still at the start does not
+crowd out the walkers there), so slow and fast, close and loose walks all stay
+in play; and it merges sequences that stand in the same small cell with the
+same sprite (they would go on alike), keeping the cheaper.
+
+Its step cost is the path term's own (squared distance to the segment being
+walked, and the angle between sprite and segment) plus the smoothness term's
+(the transition costs, and its charges for a jump close to the last one and
+for a moving sprite repeated), all added step by step, so a step costs work
+in the number of states rather than in the length of the sequences. The
+search stops when every sequence still walking costs more than the cheapest
+few that reached the path's end; those are then judged on the model's full
+cost.
+"""
+
+import numpy as np
+
+from ..costs.model import Batch, wrap_angle
+from ..progress import check_cancel, report
+
+__all__ = ["reach_search", "path_term"]
+
+#: sequences that reach the end, judged on the full cost at the end
+_FINALISTS = 64
+#: merge cells and path bins, in path tolerances
+_CELL, _BIN = 0.2, 1.0
+
+
+def path_term(model, a):
+    """The path term of actor ``a`` that a reach search can walk, or None.
+
+    It must be the actor's only path, over the whole sequence, with the
+    sequence's start fixed.
+    """
+    terms = [t for t in model.terms if t.kind == "path" and t.actors == (a,)]
+    if len(terms) != 1 or terms[0].spec.window is not None or model.models[a].spec.fixed != "start":
+        return None
+    return terms[0]
+
+
+def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=False):
+    """A sequence for actor ``a`` that walks its path to the end, or None.
+
+    Parameters
+    ----------
+    model : core.control_costs.CostModel
+    a : int
+        Actor index (with a path, see :func:`path_term`).
+    width : int
+        Sequences kept per path bin and step.
+    cancel : callable, optional
+    progress : callable, optional
+        ``progress(fraction, message)``, every step: the fraction of
+        ``max_length`` searched.
+    return_cost : bool
+        Also return the search's own cost of the sequence.
+
+    Returns
+    -------
+    seq : ndarray or None
+        The cheapest, on the model's full cost, of the sequences that reached
+        the end; None when none did.
+    cost : float
+        Only with ``return_cost``: the search's own cost of ``seq``, added step
+        by step (smoothness with its jump charges, the path's distance and
+        angle; not the path's remaining length, nor other terms).
+    """
+    term = path_term(model, a)
+    if term is None:
+        return (None, np.inf) if return_cost else None
+    m = model.models[a]
+    spec, ps = m.spec, term.spec
+    # Every actor has one; its jump charges are added step by step below.
+    smooth = next(t for t in model.terms if t.kind == "smoothness" and t.actors == (a,))
+    horizon = smooth.horizon
+    tol = float(ps.tolerance)  # the spec makes it positive (default 0.1 m)
+    csr = m.graph.csr
+    disp = m.displacement
+    heading, moving = term.heading, term.moving
+    nseg = len(term.len)
+    before = np.concatenate([[0.0], np.cumsum(term.len)[:-1]])
+    if spec.start_sprite is not None:
+        S = np.array([spec.start_sprite], np.int64)
+    else:
+        S = np.arange(m.count, dtype=np.int64)
+    P = np.tile(np.asarray(spec.position, np.float64), (len(S), 1))
+    seg = np.zeros(len(S), np.int64)
+    cost = np.zeros(len(S))
+    since = np.full(len(S), horizon + 1, np.int64)  # transitions since the last jump, capped
+    steps = []                       # per step: (parent index, sprite) of the kept states
+    reached = []                     # (step, state index, cost so far)
+    # Step costs are never negative: a sequence that costs more than the cheapest
+    # _FINALISTS that reached the end can never be one of them, and is dropped.
+    bound = np.inf
+    for n in range(spec.max_length):
+        check_cancel(cancel)
+        report(progress, n / spec.max_length,
+               f"walking {spec.name!r}'s path: frame {n} of at most {spec.max_length}, "
+               f"{len(reached)} walks at its end")
+        # The frame this state plays: its distance and angle at P, on its segment.
+        for _ in range(nseg):
+            along = np.einsum("ij,ij->i", P - term.a[seg], term.u[seg])
+            nxt = (along >= term.len[seg]) & (seg < nseg - 1)
+            if not nxt.any():
+                break
+            seg = seg + nxt
+        rel = P - term.a[seg]
+        along = np.einsum("ij,ij->i", rel, term.u[seg])
+        off = np.einsum("ij,ij->i", rel, term.perp[seg])
+        over = np.maximum(along - term.len[seg], 0.0) + np.maximum(-along, 0.0)
+        ang = np.where(moving[S], np.abs(wrap_angle(heading[S] - term.ang[seg])), 0.0)
+        cost = cost + ps.distance_strength * (off * off + over * over) + ps.angle_strength * ang
+        arc = before[seg] + np.clip(along, 0.0, term.len[seg])
+        if n + 1 >= spec.min_length:
+            done = np.flatnonzero(arc >= term.total - tol)
+            done = done[np.argsort(cost[done], kind="stable")[:_FINALISTS]]
+            if done.size:
+                reached.extend((n, int(k), float(cost[k])) for k in done)
+                reached.sort(key=lambda r: (r[2], r[0], r[1]))
+                del reached[_FINALISTS:]
+                if len(reached) == _FINALISTS:
+                    bound = reached[-1][2]
+        if n + 1 == spec.max_length:
+            break
+        # Every successor of every state: the next sprite, moved by this one's displacement.
+        cnt = np.diff(csr.indptr)[S]
+        par = np.repeat(np.arange(len(S)), cnt)
+        e = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(csr.indptr[S], cnt)
+        ns = csr.indices[e].astype(np.int64)
+        # The smoothness term's own charge for jumps close to the last one and for moving repeats.
+        # A jump's gap to the last one is since + 1 transitions: see SmoothnessTerm.jump_costs.
+        src = S[par]
+        jump = smooth.succ[src] != ns
+        near = np.clip((horizon - since[par]) / horizon, 0.0, None)
+        extra = np.where(jump, near, 0.0) + ((ns == src) & smooth.moving[src])
+        nc = cost[par] + spec.smoothness * (csr.data[e] + smooth.cascade * extra)
+        nsince = np.where(jump, 0, np.minimum(since[par] + 1, horizon + 1))
+        live = nc < bound
+        if not live.any():
+            break
+        par, e, ns, nc, nsince = par[live], e[live], ns[live], nc[live], nsince[live]
+        np_ = (P + disp[S])[par]
+        nseg_ = seg[par]
+        # Binned where the step takes it: the arc on, along the segment walked.
+        narc = (arc + np.einsum("ij,ij->i", disp[S], term.u[seg]))[par]
+        # Merge: one state per (sprite, cell), the cheaper.
+        q = np.floor(np_ / (_CELL * tol)).astype(np.int64)
+        key = np.stack([ns, q[:, 0], q[:, 1]], 1)
+        order = np.lexsort((nc, key[:, 2], key[:, 1], key[:, 0]))
+        ks = key[order]
+        first = np.ones(len(order), bool)
+        first[1:] = np.any(ks[1:] != ks[:-1], axis=1)
+        cand = order[first]
+        # Keep the best `width` per bin along the path.
+        b = np.floor(narc[cand] / (_BIN * tol)).astype(np.int64)
+        # Within a bin the one further on ranks as if a frame at the tolerance bought each
+        # tolerance of the way: a sprite standing at the start does not crowd out the walkers.
+        o2 = np.lexsort((nc[cand] - ps.distance_strength * tol * narc[cand], b))
+        bs = b[o2]
+        starts = np.r_[0, np.flatnonzero(bs[1:] != bs[:-1]) + 1]
+        rank = np.arange(len(bs)) - np.repeat(starts, np.diff(np.r_[starts, len(bs)]))
+        cand = cand[o2[rank < width]]
+        steps.append((par[cand], S))
+        S, P, seg, cost, since = ns[cand], np_[cand], nseg_[cand], nc[cand], nsince[cand]
+        if len(S) == 0:
+            break
+    if not reached:
+        return (None, np.inf) if return_cost else None
+    finals = reached
+    seqs = np.full((len(finals), max(r[0] for r in finals) + 1), -1, np.int64)
+    lengths = np.array([r[0] + 1 for r in finals], np.int64)
+    for row, (t, k, _) in enumerate(finals):
+        # steps[u] = (parent in step u of each state kept for step u + 1, sprites of step u's states)
+        seqs[row, t] = S[k] if t == len(steps) else steps[t][1][k]
+        for u in range(t, 0, -1):
+            k = steps[u - 1][0][k]
+            seqs[row, u - 1] = steps[u - 1][1][k]
+    full = model.actor_costs(a, Batch(m, seqs, lengths))
+    i = int(np.argmin(full))
+    seq = seqs[i, :lengths[i]].copy()
+    return (seq, finals[i][2]) if return_cost else seq

@@ -1,0 +1,566 @@
+"""The animation spec: actors and their constraints, parsed from JSON into dataclasses.
+
+See ``docs/solve.md`` for the format. Every time in a spec is in the spec's
+``time_unit`` (``"frames"``, the default, or ``"seconds"``), converted here to
+output frames at ``fps`` (the libraries' frame rate unless the spec says).
+Windows are half-open ``[start, end)``. Positions are metres on the ground
+plane; speeds are metres per second.
+
+Validation happens here, before anything is computed; every error is a
+:class:`~core.errors.SpecError` naming the actor or constraint, such as
+``actor 'hamster', constraint 2 (path): path needs at least 2 points``, with
+the same in fields (``actor``, ``constraint``, ``constraint_id``) for front
+ends that point at the row at fault. A constraint may carry an ``"id"`` (a
+non-empty string, e.g. Blender's constraint row id): it is kept on the parsed
+constraint and echoed in the solution's cost rows.
+"""
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SpecError
+
+__all__ = ["ActorSpec", "LocationSpec", "PathSpec", "CollisionSpec", "FrameSpec", "LengthSpec",
+           "SpeedSpec", "AnimationSpec", "CONSTRAINT_TYPES", "parse_spec", "load_spec_json",
+           "library_refs", "OPTIMIZER_DEFAULTS"]
+
+
+@dataclass(frozen=True)
+class ActorSpec:
+    """One sprite actor.
+
+    Attributes
+    ----------
+    name : str
+    library : int
+        Index into the libraries given to the solver.
+    fixed : {"start", "end"}
+        Which end of the sequence has a fixed position.
+    position : tuple of float
+        That position, metres.
+    anchor_frame : int
+        Output frame of the first step (fixed start) or of the last step (fixed end).
+    length, min_length, max_length : int
+        Initial, smallest and largest sequence length in frames.
+    start_sprite, end_sprite : int or None
+        Sprites the sequence must start or end with.
+    smoothness : float
+        Weight of the transition (smoothness) cost.
+    """
+
+    name: str
+    library: int
+    fixed: str
+    position: tuple
+    anchor_frame: int
+    length: int
+    min_length: int
+    max_length: int
+    start_sprite: object = None
+    end_sprite: object = None
+    smoothness: float = 1.0
+
+    @property
+    def frame_range(self):
+        """Output frames ``[lo, hi)`` the actor can occupy at any allowed length."""
+        if self.fixed == "start":
+            return self.anchor_frame, self.anchor_frame + self.max_length
+        return self.anchor_frame - self.max_length + 1, self.anchor_frame + 1
+
+
+@dataclass(frozen=True)
+class LocationSpec:
+    """Eq. 7, ``gamma * |p - p_target|^2`` per step of the window.
+
+    The target is fixed (``target``), a track of ``(frame, x, y)`` keys
+    interpolated linearly (``track``), or another actor's position plus
+    ``offset`` (``relative_to``; ``offset_frame`` ``"heading"`` turns the offset
+    with that actor's direction of motion, x ahead and y to the left).
+    """
+
+    index: int
+    actor: int
+    strength: float
+    window: object
+    target: object = None
+    track: object = None
+    relative_to: object = None
+    offset: tuple = (0.0, 0.0)
+    offset_frame: str = "world"
+    tolerance: float = 0.1
+    type: str = "location"
+    id: object = None
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """Eq. 8 along a polyline, plus the last-frame penalty for path not yet reached."""
+
+    index: int
+    actor: int
+    points: np.ndarray
+    angle_strength: float
+    distance_strength: float
+    remaining_strength: float
+    window: object
+    tolerance: float = 0.1
+    type: str = "path"
+    id: object = None
+
+
+@dataclass(frozen=True)
+class CollisionSpec:
+    """Eq. 9, ``mu * max(d_min - |p1 - p2|, 0)`` for every pair of ``actors``."""
+
+    index: int
+    actors: tuple
+    d_min: float
+    strength: float
+    type: str = "collision"
+    id: object = None
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """Eq. 10, ``lambda`` per step of the window whose sprite is outside the tagged group."""
+
+    index: int
+    actor: int
+    tags: tuple
+    strength: float
+    window: object
+    min_fraction: float = 0.9
+    type: str = "frame"
+    id: object = None
+
+
+@dataclass(frozen=True)
+class LengthSpec:
+    """``strength * max(L - n, 0)``: penalizes sequences shorter than ``min_length``."""
+
+    index: int
+    actor: int
+    min_length: int
+    strength: float
+    type: str = "length"
+    id: object = None
+
+
+@dataclass(frozen=True)
+class SpeedSpec:
+    """``strength * max(1 - |v| / v_ref, 0)`` per step: favours fast sprites."""
+
+    index: int
+    actor: int
+    strength: float
+    reference_speed: object = None
+    type: str = "speed"
+    id: object = None
+
+
+OPTIMIZER_DEFAULTS = {
+    "method": "replace",      # or "beam"
+    "init": "both",           # "beam", "random", "both" (optimize from each, keep the better), or
+                              # "reach" (beam, with each path walked by core.reach.reach_search)
+    "n_nearest": 200,         # N, the size of F(i) and B(i)
+    "patience": 3000,         # failed tries in a row (per actor) that end the search
+    "max_iterations": None,   # tries in all
+    "time_limit": None,       # seconds
+    "turn": 100,              # tries per actor before the next actor's turn
+    "beam_width": 32,         # for the "beam" method
+    "init_width": 8,          # beam width of the initial sequences
+    "follower_width": 64,     # beam width that starts formation followers once their leaders settled
+    "reach_width": 400,       # sequences the reach search keeps per stretch of the path (core.reach)
+}
+
+
+@dataclass(frozen=True)
+class AnimationSpec:
+    """A parsed, validated animation spec."""
+
+    fps: float
+    actors: tuple
+    constraints: tuple
+    seed: int = 0
+    optimizer: dict = field(default_factory=lambda: dict(OPTIMIZER_DEFAULTS))
+
+    def actor_index(self, name):
+        for i, a in enumerate(self.actors):
+            if a.name == name:
+                return i
+        raise KeyError(name)
+
+
+_ACTOR_KEYS = {"name", "library", "start", "end", "start_frame", "end_frame", "length", "min_length",
+               "max_length", "start_sprite", "end_sprite", "smoothness"}
+_KEYS = {
+    "location": {"type", "actor", "strength", "window", "at", "target", "track", "relative_to", "offset",
+                 "offset_frame", "tolerance"},
+    "path": {"type", "actor", "points", "angle_strength", "distance_strength", "remaining_strength",
+             "window", "tolerance"},
+    "collision": {"type", "actors", "group", "d_min", "strength"},
+    "frame": {"type", "actor", "tags", "tag", "strength", "window", "min_fraction"},
+    "length": {"type", "actor", "min_length", "strength"},
+    "speed": {"type", "actor", "strength", "reference_speed"},
+}
+CONSTRAINT_TYPES = tuple(_KEYS)
+for _k in _KEYS.values():
+    _k.add("id")  # every constraint may carry an id (Blender: its row's uid), echoed in the solution
+
+
+class _Ctx:
+    """Where we are in the spec, for error messages and the :class:`SpecError` fields."""
+
+    def __init__(self, what, actor=None, constraint=None, constraint_id=None):
+        self.what = what
+        self.actor = actor
+        self.constraint = constraint
+        self.constraint_id = constraint_id
+
+    def fail(self, msg):
+        raise SpecError(f"{self.what}: {msg}", actor=self.actor, constraint=self.constraint,
+                        constraint_id=self.constraint_id)
+
+    def number(self, obj, key, default=None, minimum=None, positive=False, required=False):
+        if key not in obj or obj[key] is None:
+            if required:
+                self.fail(f"'{key}' is required")
+            return default
+        v = obj[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.fail(f"'{key}' must be a finite number, got {v!r}")
+        if positive and v <= 0:
+            self.fail(f"'{key}' must be positive, got {v}")
+        if minimum is not None and v < minimum:
+            kind = "non-negative" if minimum == 0 else f"at least {minimum}"
+            self.fail(f"'{key}' must be {kind}, got {v}")
+        return float(v)
+
+    def point(self, v, key):
+        try:
+            a = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            self.fail(f"'{key}' must be [x, y] in metres, got {v!r}")
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            self.fail(f"'{key}' must be [x, y] in metres, got {v!r}")
+        return (float(a[0]), float(a[1]))
+
+    def strength(self, obj, key="strength", default=1.0):
+        return self.number(obj, key, default=default, minimum=0)
+
+
+def load_spec_json(path):
+    """Read a spec file as a dict, with a clear error when it is missing or not JSON."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise SpecError(f"spec {path}: no such file", path=path) from None
+    except (OSError, ValueError) as err:
+        raise SpecError(f"spec {path}: not readable JSON ({err})", path=path) from None
+    if not isinstance(data, dict):
+        raise SpecError(f"spec {path}: the top level must be an object", path=path)
+    return data
+
+
+def library_refs(data, base_dir=None):
+    """Each actor's library reference: an int index or an absolute path.
+
+    Lets a caller open the libraries (and learn their frame rate) before
+    :func:`parse_spec`.
+    """
+    actors = data.get("actors")
+    if not isinstance(actors, list) or not actors:
+        raise SpecError("spec: 'actors' must be a non-empty list")
+    refs = []
+    for i, a in enumerate(actors):
+        name = a.get("name", f"#{i}") if isinstance(a, dict) else f"#{i}"
+        if not isinstance(a, dict):
+            raise SpecError(f"actor {i}: must be an object")
+        ref = a.get("library", 0)
+        if isinstance(ref, bool) or not isinstance(ref, (int, str)):
+            raise SpecError(f"actor {name!r}: 'library' must be an index into the libraries or a path",
+                            actor=name if isinstance(name, str) else None)
+        if isinstance(ref, str):
+            ref = os.path.abspath(os.path.join(base_dir or ".", ref))
+        refs.append(ref)
+    return refs
+
+
+def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None):
+    """Validate a spec dict and turn it into an :class:`AnimationSpec`.
+
+    Parameters
+    ----------
+    data : dict
+        The JSON object. Actor ``library`` entries must already be indices
+        (:func:`core.resolve.resolve_spec` turns paths into indices and opens
+        the libraries; see also :func:`library_refs`).
+    fps : float, optional
+        Output frame rate (the libraries'); the spec's ``fps`` wins when given.
+    library_count : int, optional
+        Number of libraries, to check actor library indices.
+    library_tags : list of set of str, optional
+        Tag names of each library, to check frame constraints.
+    seed : int, optional
+        Overrides the spec's ``seed``.
+
+    Returns
+    -------
+    AnimationSpec
+
+    Raises
+    ------
+    SpecError
+        Naming the actor or constraint at fault, in the message and in the
+        fields ``actor`` (name), ``constraint`` (index) and ``constraint_id``.
+    """
+    top = _Ctx("spec")
+    if not isinstance(data, dict):
+        top.fail("the top level must be an object")
+    unknown = set(data) - {"time_unit", "fps", "seed", "actors", "constraints", "optimizer", "comment"}
+    if unknown:
+        top.fail(f"unknown keys {sorted(unknown)}")
+    fps = top.number(data, "fps", default=fps, positive=True)
+    if fps is None:
+        top.fail("no frame rate: give 'fps' or a library")
+    unit = data.get("time_unit", "frames")
+    if unit not in ("frames", "seconds"):
+        top.fail(f"'time_unit' must be 'frames' or 'seconds', got {unit!r}")
+    scale = fps if unit == "seconds" else 1.0
+
+    def frames(ctx, v, key):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            ctx.fail(f"'{key}' must be a time in {unit}, got {v!r}")
+        return int(round(v * scale))
+
+    actors_raw = data.get("actors")
+    if not isinstance(actors_raw, list) or not actors_raw:
+        top.fail("'actors' must be a non-empty list")
+    actors = []
+    names = {}
+    for i, a in enumerate(actors_raw):
+        if not isinstance(a, dict):
+            top.fail(f"actor {i} must be an object")
+        name = a.get("name")
+        if not isinstance(name, str) or not name:
+            top.fail(f"actor {i} needs a 'name'")
+        ctx = _Ctx(f"actor {name!r}", actor=name)
+        if name in names:
+            ctx.fail("two actors have this name")
+        bad = set(a) - _ACTOR_KEYS
+        if bad:
+            ctx.fail(f"unknown keys {sorted(bad)}")
+        lib = a.get("library", 0)
+        if isinstance(lib, bool) or not isinstance(lib, int):
+            ctx.fail(f"'library' must be an index into the libraries, got {lib!r}")
+        if lib < 0 or (library_count is not None and lib >= library_count):
+            ctx.fail(f"names library {lib}, but {library_count or 0} "
+                     f"librar{'y was' if library_count == 1 else 'ies were'} given")
+        if ("start" in a) == ("end" in a):
+            ctx.fail("give exactly one of 'start' (fixed start position) or 'end' (fixed end position)")
+        fixed = "start" if "start" in a else "end"
+        pos = ctx.point(a[fixed], fixed)
+        if "length" not in a:
+            ctx.fail("'length' is required")
+        length = frames(ctx, a["length"], "length")
+        if length < 2:
+            ctx.fail(f"'length' must be at least 2 frames, got {length}")
+        lo = frames(ctx, a["min_length"], "min_length") if "min_length" in a else length
+        hi = frames(ctx, a["max_length"], "max_length") if "max_length" in a else length
+        if lo < 2 or hi < lo or not lo <= length <= hi:
+            ctx.fail(f"lengths must satisfy 2 <= min_length <= length <= max_length, got {lo}, {length}, {hi}")
+        start_frame = frames(ctx, a.get("start_frame", 0), "start_frame")
+        if fixed == "start":
+            if "end_frame" in a:
+                ctx.fail("'end_frame' goes with a fixed 'end' position; use 'start_frame'")
+            anchor = start_frame
+        else:
+            anchor = frames(ctx, a["end_frame"], "end_frame") if "end_frame" in a else start_frame + length - 1
+        sprites = {}
+        for key in ("start_sprite", "end_sprite"):
+            v = a.get(key)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
+                ctx.fail(f"'{key}' must be a sprite index, got {v!r}")
+            sprites[key] = v
+        if sprites["start_sprite"] is not None and sprites["end_sprite"] is not None:
+            ctx.fail("give at most one of 'start_sprite' and 'end_sprite'")
+        smooth = ctx.number(a, "smoothness", default=1.0, minimum=0)
+        names[name] = i
+        actors.append(ActorSpec(name, lib, fixed, pos, anchor, length, lo, hi, sprites["start_sprite"],
+                                sprites["end_sprite"], smooth))
+
+    def actor_of(ctx, c, key="actor"):
+        n = c.get(key)
+        if n not in names:
+            ctx.fail(f"'{key}' must name an actor of the spec, got {n!r}")
+        return names[n]
+
+    def window(ctx, c, actor, allow_at=False):
+        lo, hi = actor.frame_range
+        if allow_at and "at" in c:
+            if "window" in c:
+                ctx.fail("give 'at' or 'window', not both")
+            g = frames(ctx, c["at"], "at")
+            w = (g, g + 1)
+        elif c.get("window") is None:
+            return None
+        else:
+            v = c["window"]
+            if not isinstance(v, (list, tuple)) or len(v) != 2:
+                ctx.fail(f"'window' must be [start, end] in {unit}, got {v!r}")
+            w = (frames(ctx, v[0], "window"), frames(ctx, v[1], "window"))
+        if w[1] <= w[0]:
+            ctx.fail(f"window [{w[0]}, {w[1]}) frames is empty")
+        if w[0] < lo or w[1] > hi:
+            ctx.fail(f"window [{w[0]}, {w[1]}) frames lies outside actor {actor.name!r}'s frames [{lo}, {hi})")
+        return w
+
+    cons_raw = data.get("constraints", [])
+    if not isinstance(cons_raw, list):
+        top.fail("'constraints' must be a list")
+    cons = []
+    for k, c in enumerate(cons_raw):
+        if not isinstance(c, dict):
+            _Ctx("spec", constraint=k).fail(f"constraint {k} must be an object")
+        t = c.get("type")
+        who = c.get("actor")
+        who = who if isinstance(who, str) else None
+        cid = c.get("id")
+        prefix = f"actor {who!r}, constraint {k}" if who is not None else f"constraint {k}"
+        where = {"actor": who, "constraint": k, "constraint_id": cid if isinstance(cid, str) and cid else None}
+        if t not in _KEYS:
+            _Ctx(prefix, **where).fail(f"unknown constraint type {t!r} (known: {', '.join(CONSTRAINT_TYPES)})")
+        ctx = _Ctx(f"{prefix} ({t})", **where)
+        if "id" in c and where["constraint_id"] is None:
+            ctx.fail(f"'id' must be a non-empty string, got {cid!r}")
+        cid = where["constraint_id"]
+        bad = set(c) - _KEYS[t]
+        if bad:
+            ctx.fail(f"unknown keys {sorted(bad)}")
+        if t == "collision":
+            cons.append(_collision(ctx, c, k, names, actors, cid))
+            continue
+        ai = actor_of(ctx, c)
+        actor = actors[ai]
+        if t == "location":
+            given = [key for key in ("target", "track", "relative_to") if key in c]
+            if len(given) != 1:
+                ctx.fail("give exactly one of 'target', 'track' or 'relative_to'")
+            target = track = rel = None
+            offset = (0.0, 0.0)
+            if "target" in c:
+                target = ctx.point(c["target"], "target")
+            elif "track" in c:
+                tr = c["track"]
+                try:
+                    arr = np.asarray(tr, dtype=np.float64)
+                except (TypeError, ValueError):
+                    arr = None
+                if arr is None or arr.ndim != 2 or arr.shape[1] != 3 or len(arr) < 1 or not np.all(np.isfinite(arr)):
+                    ctx.fail("'track' must be a list of [time, x, y] keys")
+                arr = arr.copy()
+                arr[:, 0] = np.round(arr[:, 0] * scale)
+                if np.any(np.diff(arr[:, 0]) <= 0):
+                    ctx.fail("'track' key times must increase")
+                track = arr
+            else:
+                rel = actor_of(ctx, c, "relative_to")
+                if rel == ai:
+                    ctx.fail("an actor cannot be relative to itself")
+                offset = ctx.point(c.get("offset", [0.0, 0.0]), "offset")
+            frame = c.get("offset_frame", "world")
+            if frame not in ("world", "heading"):
+                ctx.fail(f"'offset_frame' must be 'world' or 'heading', got {frame!r}")
+            cons.append(LocationSpec(k, ai, ctx.strength(c), window(ctx, c, actor, allow_at=True), target, track,
+                                     rel, offset, frame, ctx.number(c, "tolerance", 0.1, positive=True), id=cid))
+        elif t == "path":
+            pts = c.get("points")
+            try:
+                arr = np.asarray(pts, dtype=np.float64) if pts is not None else np.zeros((0, 2))
+            except (TypeError, ValueError):
+                ctx.fail("'points' must be a list of [x, y]")
+            if arr.size == 0 or arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 2:
+                ctx.fail("path needs at least 2 points")
+            if not np.all(np.isfinite(arr)):
+                ctx.fail("path points must be finite")
+            seg = np.linalg.norm(np.diff(arr, axis=0), axis=1)
+            if np.any(seg <= 1e-9):
+                ctx.fail(f"path segment {int(np.argmin(seg))} has zero length (repeated point)")
+            cons.append(PathSpec(k, ai, arr, ctx.strength(c, "angle_strength", 1.0),
+                                 ctx.strength(c, "distance_strength", 1000.0),
+                                 ctx.strength(c, "remaining_strength", 1000.0), window(ctx, c, actor),
+                                 ctx.number(c, "tolerance", 0.1, positive=True), id=cid))
+        elif t == "frame":
+            if ("tags" in c) == ("tag" in c):
+                ctx.fail("give 'tag' or 'tags'")
+            tags = c.get("tags", [c.get("tag")])
+            if not isinstance(tags, list) or not tags or not all(isinstance(x, str) and x for x in tags):
+                ctx.fail("'tags' must be a non-empty list of tag names")
+            if library_tags is not None:
+                known = library_tags[actor.library]
+                missing = [x for x in tags if x not in known]
+                if missing:
+                    ctx.fail(f"library {actor.library} has no sprites tagged {missing} "
+                             f"(its tags: {sorted(known) or 'none'})")
+            mf = ctx.number(c, "min_fraction", 0.9, minimum=0)
+            if mf > 1:
+                ctx.fail(f"'min_fraction' must be at most 1, got {mf}")
+            cons.append(FrameSpec(k, ai, tuple(tags), ctx.strength(c), window(ctx, c, actor), mf, id=cid))
+        elif t == "length":
+            if "min_length" not in c:
+                ctx.fail("'min_length' is required")
+            L = frames(ctx, c["min_length"], "min_length")
+            if L < 1:
+                ctx.fail(f"'min_length' must be at least 1 frame, got {L}")
+            cons.append(LengthSpec(k, ai, L, ctx.strength(c), id=cid))
+        elif t == "speed":
+            cons.append(SpeedSpec(k, ai, ctx.strength(c), ctx.number(c, "reference_speed", None, positive=True),
+                                  id=cid))
+    opt = dict(OPTIMIZER_DEFAULTS)
+    raw_opt = data.get("optimizer", {})
+    if not isinstance(raw_opt, dict):
+        top.fail("'optimizer' must be an object")
+    octx = _Ctx("spec optimizer")
+    for key, v in raw_opt.items():
+        if key not in opt:
+            octx.fail(f"unknown option {key!r} (known: {', '.join(opt)})")
+        if key in ("method", "init"):
+            allowed = ("replace", "beam") if key == "method" else ("random", "beam", "both", "reach")
+            if v not in allowed:
+                octx.fail(f"'{key}' must be one of {allowed}, got {v!r}")
+            opt[key] = v
+        elif key == "time_limit":
+            opt[key] = octx.number(raw_opt, key, None, positive=True)
+        else:
+            val = octx.number(raw_opt, key, None, positive=True)
+            opt[key] = None if val is None else int(val)
+    if opt["n_nearest"] is not None and opt["n_nearest"] < 2:
+        octx.fail("'n_nearest' must be at least 2")
+    s = data.get("seed", 0) if seed is None else seed
+    if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+        top.fail(f"'seed' must be a non-negative integer, got {s!r}")
+    return AnimationSpec(float(fps), tuple(actors), tuple(cons), int(s), opt)
+
+
+def _collision(ctx, c, k, names, actors, cid=None):
+    if ("actors" in c) == ("group" in c):
+        ctx.fail("give 'actors' (a pair) or 'group' (a list, or \"all\")")
+    group = c.get("actors", c.get("group"))
+    if group == "all":
+        idx = tuple(range(len(actors)))
+    else:
+        if not isinstance(group, list) or not all(isinstance(x, str) for x in group):
+            ctx.fail("'actors'/'group' must be a list of actor names")
+        bad = [x for x in group if x not in names]
+        if bad:
+            ctx.fail(f"names no such actor {bad[0]!r}")
+        idx = tuple(dict.fromkeys(names[x] for x in group))
+    if len(idx) < 2:
+        ctx.fail("needs at least two different actors")
+    d = ctx.number(c, "d_min", required=True, positive=True)
+    return CollisionSpec(k, idx, d, ctx.strength(c), id=cid)
