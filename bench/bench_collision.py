@@ -2,7 +2,7 @@
 
 Scene (f)'s 64 actors on random walks through a procedural library; one actor's
 batch of candidate rows is scored against the other 63. Prints milliseconds per
-call of :meth:`core.control_costs.CollisionTerm.frame_costs` (a spatial hash on
+call of :meth:`core.costs.collision.CollisionTerm.frame_costs` (a spatial hash on
 frame and cell) and of the all-pairs sum it replaced (every other actor at every
 step, as a dense numpy array), and their ratio; checks that both agree.
 
@@ -28,7 +28,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests", "core"))
 import numpy as np  # noqa: E402
 
 import core.costs.model as cc  # noqa: E402
-from core.costs.model import Batch, CostModel  # noqa: E402
+from core.costs.model import CostModel  # noqa: E402
+from core.costs.state import Batch  # noqa: E402
 from core.search.replacement import random_sequence  # noqa: E402
 from core.search.shortest_paths import TransitionGraph  # noqa: E402
 from core.spec.parse import parse_spec  # noqa: E402

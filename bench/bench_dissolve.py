@@ -7,7 +7,7 @@ transitions that play like a solve: natural steps, and now and then (at least
 ``--gap`` frames apart) a jump ``i -> j`` (``j != successor[i]``, not a
 repeat) picked with probability ``exp(-cost / median jump cost)`` among the
 jumps ``i`` keeps. Each output frame is what the bake writes
-(:func:`core.bake.composite_sprite`: sprite over its contact shadow, straight
+(:func:`core.playback.bake.composite_sprite`: sprite over its contact shadow, straight
 alpha, uint8).
 
 The change between two frames is the mean absolute difference of their
@@ -34,7 +34,7 @@ frames' bounding boxes (alpha > 0) on the billboard raster. It prints:
   all steps above the natural 90th percentile, the 99th percentile step;
 - with ``--scenes abc``, the same for the solved sequences of the paper's
   scenes (``tests/core/mouse_scenes.py``), ``--time-limit`` seconds a solve;
-- when ``core/dissolve.py`` exists, that its ``dissolve_jumps`` gives this
+- when ``core/playback/dissolve.py`` exists, that its ``dissolve_jumps`` gives this
   bench's 1-frame blend (largest difference, of 255).
 
 Needs ``../shared/footage``; without it it says so and exits 0.
@@ -387,11 +387,11 @@ def measure(lib, seqs):
 
 
 def check_core(lib, seqs, succ):
-    """When core/dissolve.py exists, its frames on one walk match this bench's 1-frame cross-fade."""
+    """When core/playback/dissolve.py exists, its frames on one walk match this bench's 1-frame cross-fade."""
     try:
         from core.playback.dissolve import DISSOLVE_FRAMES, dissolve_jumps
     except ImportError:
-        print("\n(core/dissolve.py not present: nothing to check against)")
+        print("\n(core/playback/dissolve.py not present: nothing to check against)")
         return
     s = seqs[0][:150]
     render = lambda k: composite_sprite(lib.rgba[k], lib.shadow[k])  # noqa: E731

@@ -1,6 +1,6 @@
 """Benchmark: extraction throughput and peak memory (footage -> sprite library).
 
-Renders synthetic 640x480 clips (``core.synth``), then runs ``extract`` on each
+Renders synthetic 640x480 clips (``core.synth.clip``), then runs ``extract`` on each
 in a fresh subprocess, so that each peak RSS is that run's alone, and prints
 frames per second end to end (decode, key, correct, write) and the peak memory
 for every clip length. Memory must not grow with clip length: compare the

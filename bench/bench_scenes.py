@@ -30,7 +30,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(HERE), "tests", "core"))
 
 import numpy as np  # noqa: E402
 
-from core.costs.model import polyline_distance  # noqa: E402
+from core.costs.path import polyline_distance  # noqa: E402
 from core.io.library import load_library  # noqa: E402
 from core.costs.motion import positions  # noqa: E402
 from core.search.solve import solution_dict, solve_animation  # noqa: E402

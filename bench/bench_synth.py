@@ -1,9 +1,9 @@
 """Speed of the synthetic footage generator (``synth``), against 200 frames/s.
 
 Run: ``.venv/bin/python bench/bench_synth.py [--frames N]``. For each size and
-background it times :func:`core.synth.synthesize` end to end (scene set-up,
+background it times :func:`core.synth.clip.synthesize` end to end (scene set-up,
 rendering, mp4v encoding, truth JSON) and, separately, rendering alone with
-:func:`core.synth.render_frames`.
+:func:`core.synth.clip.render_frames`.
 """
 
 import argparse

@@ -1,6 +1,6 @@
 """Find Transitions: which frame of the active library may follow which.
 
-The work (:func:`core.transitions.find_transitions`) runs in a worker thread
+The work (:func:`core.transitions.find.find_transitions`) runs in a worker thread
 (see ``_job``); afterwards the picture of the transition structure is loaded
 as an image and shown in an open Image Editor. The job writes to the library
 that was active when it started, whatever row is active when it ends. The counts, and the state of a

@@ -1,6 +1,6 @@
 """Label Transitions: judge pairs of sprites, the classifier's least certain first.
 
-A :class:`core.labelling.LabelSession` per library (features, classifier,
+A :class:`core.transitions.labelling.LabelSession` per library (features, classifier,
 labels) lives in this module while Blender runs. Starting a session (the
 features of every sprite) and Retrain (fitting the classifier) take seconds on
 a large library, so both run as background jobs (``_job``) with progress; Esc

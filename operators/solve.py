@@ -1,7 +1,7 @@
 """Solve: optimize every actor's sprite sequence, live in the viewport.
 
 The scene becomes a spec (:mod:`scene.spec_from_scene`); a worker thread runs
-:func:`core.solution.solve_animation` on it. Improvements come back a few
+:func:`core.search.solve.solve_animation` on it. Improvements come back a few
 times a second and are keyed onto the actors at once, so they walk their
 current best tracks while the solve goes on. Esc stops and keeps the best so
 far. The finished solve is one undo step and is stored in the .blend (text,

@@ -59,7 +59,7 @@ def apply_tracks(scene, tracks, previous=None, image_limit=None, left=None):
     tracks : iterable
         Objects with ``name``, ``frames`` (int, (n,), increasing scene frames),
         ``sprites`` (int, (n,)) and ``positions`` (float, (n, 2), metres on the
-        ground), e.g. :class:`core.solution.ActorSolution`. Each goes to the
+        ground), e.g. :class:`core.search.solve.ActorSolution`. Each goes to the
         actor object of that name; tracks without one are skipped (the artist
         may have deleted an actor while the solve ran).
     previous : dict, optional
@@ -168,7 +168,7 @@ def store_solution(scene, solution, sources=None):
     Parameters
     ----------
     scene : bpy.types.Scene
-    solution : core.solution.Solution
+    solution : core.search.solve.Solution
     sources : dict, optional
         Constraint id -> ``(object name, constraint name, kind)`` (from
         ``spec_from_scene``), naming the cost rows after the constraints in the UI.

@@ -1,6 +1,6 @@
 """Bake a solved scene: every actor's sprites as an image sequence on its plane.
 
-Per actor with a stored solution, :func:`core.bake.stage_actor` writes the
+Per actor with a stored solution, :func:`core.playback.bake.stage_actor` writes the
 composited sprites (the contact shadow under each) as ``FOLDER/<actor>/0001.png
 ...``; once every actor is staged they are swapped in together, so a failure
 or a cancel leaves every folder and the scene as they were. Then each plane
@@ -41,8 +41,8 @@ class BakePlan:
     """One actor's bake: what to write where (plain data, safe to hand to a worker thread)."""
 
     object_name: str
-    track: object  # core.solution.ActorSolution
-    library: object  # core.library.Library
+    track: object  # core.search.solve.ActorSolution
+    library: object  # core.io.library.Library
     folder: str
     dissolve: bool = False  # cross-dissolve each jump over one frame
 
@@ -104,7 +104,7 @@ def run_bake(plans, progress=None, cancel=None):
 
     Returns
     -------
-    list of core.bake.BakeRecord
+    list of core.playback.bake.BakeRecord
         In plan order.
     """
     if not plans:
@@ -193,12 +193,12 @@ def bake_scene(scene, objects=None, folder=DEFAULT_FOLDER, progress=None, cancel
 
     Returns
     -------
-    list of core.bake.BakeRecord
+    list of core.playback.bake.BakeRecord
 
     Raises
     ------
     VideoSpritesError
-        See :func:`plan_bake` and :func:`core.bake.stage_actor`; nothing
+        See :func:`plan_bake` and :func:`core.playback.bake.stage_actor`; nothing
         changes on disk or in the scene then, nor when cancelled.
     """
     plans = plan_bake(scene, objects, folder)

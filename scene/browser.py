@@ -2,7 +2,7 @@
 
 ``WindowManager.video_sprites_browser`` holds which library is browsed and the
 sprite on show; changing the sprite redraws the image ``VS Sprite Browser``
-(:func:`core.sprite_sheet.sprite_strip`), which the panel shows as a preview
+(:func:`core.pictures.sprite_sheet.sprite_strip`), which the panel shows as a preview
 and an Image Editor can show full size.
 """
 

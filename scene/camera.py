@@ -1,6 +1,6 @@
 """The footage's calibrated camera as a Blender camera, so sprites stand in the plate's perspective.
 
-A core :class:`~core.camera.Camera` (``CAMERA.json``) follows OpenCV: x right,
+A core :class:`~core.extraction.camera.Camera` (``CAMERA.json``) follows OpenCV: x right,
 y down, z forward, world to camera ``x_c = R X + t``. A Blender camera looks
 along its local -Z with +Y up, so its local axes are OpenCV's with Y and Z
 flipped: ``matrix_world = [R^T diag(1, -1, -1) | C]`` with the centre
@@ -64,7 +64,7 @@ def camera_from_file(scene, camera, name="Footage Camera"):
     Parameters
     ----------
     scene : bpy.types.Scene
-    camera : str or core.camera.Camera
+    camera : str or core.extraction.camera.Camera
         A ``CAMERA.json`` path (``//`` relative allowed) or a core Camera (pinhole).
     name : str
         Name of the object (and its camera data); an existing camera object of

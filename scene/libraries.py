@@ -114,7 +114,7 @@ def remove_library(scene, index):
 
 
 def open_library(path):
-    """The core :class:`~core.library.Library` at ``path``, opened once and cached.
+    """The core :class:`~core.io.library.Library` at ``path``, opened once and cached.
 
     Reopened when its ``manifest.json`` or ``tags.json`` changed since.
     """

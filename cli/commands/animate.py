@@ -101,7 +101,7 @@ class AnimateReport:
         The saved .blend.
     stages : list of (str, float, str)
         ``(stage, seconds, summary)`` in order.
-    solution : core.solution.Solution
+    solution : core.search.solve.Solution
     frames : list of str
         Rendered PNGs (empty without rendering).
     movie, sheet : str or None
@@ -419,7 +419,7 @@ def _stages(blend, out, frames, seed, time_limit, samples, engine, log, report):
 
 
 def _render(scene, out, frames, samples, engine, log, report):
-    from ...core import contact_sheet
+    from ...core.pictures import contact_sheet
     from ...scene import render as render_layer
 
     engine_id = _engine_id(scene, engine)

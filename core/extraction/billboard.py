@@ -40,7 +40,7 @@ def ground_point(camera, mask, origin, centroid):
 
     Parameters
     ----------
-    camera : core.camera.Camera
+    camera : core.extraction.camera.Camera
     mask : ndarray (h, w) uint8
         The subject's filled component (nonzero inside), in a window of the frame.
     origin : (int, int)
@@ -100,7 +100,7 @@ def warp_to_billboard(camera, ground, raster, window, origin, border=0):
 
     Parameters
     ----------
-    camera : core.camera.Camera
+    camera : core.extraction.camera.Camera
     ground : (float, float)
         Ground position, metres.
     raster : Raster

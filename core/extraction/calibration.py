@@ -10,7 +10,7 @@ Two sources:
   centre, square pixels and no distortion (or ``cv2.solvePnP`` when the
   intrinsics are known).
 
-Both return a :class:`core.camera.Camera` whose world frame has the ground at
+Both return a :class:`core.extraction.camera.Camera` whose world frame has the ground at
 ``z = 0`` with ``z`` up.
 """
 

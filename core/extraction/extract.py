@@ -530,7 +530,7 @@ def _detect(small_model, frame, count, min_area):
 def _register_clip(clip, opts, pad, small_model, registrar, cancel, progress, keep=60):
     """Register every frame of the range; returns up to ``keep`` (frame, subject mask, offset) spread over it.
 
-    The samples are what :class:`~core.mosaic.BackgroundMosaic` takes.
+    The samples are what :class:`~core.extraction.mosaic.BackgroundMosaic` takes.
     """
     stop = clip.count if opts.stop is None else min(opts.stop, clip.count)
     total = max(stop - opts.start, 1)
@@ -663,7 +663,7 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
         Video file, image folder or printf pattern.
     dest : str
         Library folder (with several subjects, ``dest_1``, ``dest_2``, ...).
-    camera : core.camera.Camera or str or None
+    camera : core.extraction.camera.Camera or str or None
         Ground-calibrated camera, or a camera JSON path; None means an
         uncalibrated view (top-down or side, see ``options.camera_model``) at
         the scale the options give.

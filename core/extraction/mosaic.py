@@ -34,7 +34,7 @@ class BackgroundMosaic:
         ``frame`` (H, W, 3 or 4) uint8 BGR(A); ``mask`` (H, W) bool, True on
         the subjects (left out of the median); ``offset`` (dx, dy), where a
         background point seen at ``p`` in the first frame is seen at
-        ``p + offset`` in this one (as :class:`~core.camera.FrameRegistrar`
+        ``p + offset`` in this one (as :class:`~core.extraction.camera.FrameRegistrar`
         gives it). All frames the same size.
 
     Attributes
@@ -47,7 +47,7 @@ class BackgroundMosaic:
         Mosaic coordinates of the first frame's pixel (0, 0).
     noise : float
         Noise level of the frames around it (grey levels), as
-        :func:`~core.keying.noise_level` measures it.
+        :func:`~core.extraction.keying.noise_level` measures it.
     """
 
     def __init__(self, samples):

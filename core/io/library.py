@@ -18,7 +18,7 @@ Layout (format version :data:`FORMAT_VERSION`)::
                            footage's size: the plate sprites are rendered over
                            (optional; none for a moving camera or alpha footage;
                            manifest "background" names it)
-      transitions/         written by :mod:`core.transitions` (optional)
+      transitions/         written by :mod:`core.transitions.find` (optional)
 
 The billboard raster is ``raster["width"] x raster["height"]`` pixels at
 ``raster["metres_per_pixel"]``; the subject's ground point sits at column

@@ -48,7 +48,7 @@ class LibraryWriter:
     params : dict
         Parameters that made the library (recorded in the manifest).
     camera : dict, optional
-        Camera JSON (see :mod:`core.camera`).
+        Camera JSON (see :mod:`core.extraction.camera`).
     overwrite : bool
         Replace an existing library at ``dest`` once the new one is complete.
 

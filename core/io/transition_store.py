@@ -72,7 +72,7 @@ def load_transitions(library):
 
     Parameters
     ----------
-    library : core.library.Library
+    library : core.io.library.Library
 
     Returns
     -------

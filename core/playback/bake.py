@@ -3,7 +3,7 @@
 The paper (Section 6, rendering) composites each sprite over the background
 with the shadow the subject cast in the footage. A baked frame is that
 composite on the billboard raster, before the plate: the library's shadow
-opacity ``s`` (:mod:`core.library`, ``shadow.npy``) as black *under* the
+opacity ``s`` (:mod:`core.io.library`, ``shadow.npy``) as black *under* the
 sprite's straight-alpha colour ``(rgb_s, a_s)``, by the Porter-Duff *over*
 operator::
 
@@ -285,16 +285,16 @@ def bake_actor(actor, library, folder, progress=None, cancel=None, dissolve=Fals
 
     Parameters
     ----------
-    actor : core.solution.ActorSolution
+    actor : core.search.solve.ActorSolution
         Needs ``name``, ``frames`` (consecutive) and ``sprites``.
-    library : core.library.Library
+    library : core.io.library.Library
         The library the sprites index.
     folder : str
         The actor's bake folder; made when missing (its parent must exist).
     progress, cancel : callable, optional
         See :mod:`core.progress`.
     dissolve : bool
-        Cross-dissolve each jump over one frame (:func:`core.dissolve.dissolve_jumps`):
+        Cross-dissolve each jump over one frame (:func:`core.playback.dissolve.dissolve_jumps`):
         the frame after a jump ``i -> j`` is the even blend of ``i``'s natural
         successor and ``j``. Measured by ``bench/bench_dissolve.py``: the largest
         frame-to-frame change around a jump falls to 0.83 of what it was.
@@ -353,7 +353,7 @@ def plate_path(library):
 
     Parameters
     ----------
-    library : core.library.Library or str
+    library : core.io.library.Library or str
         A library or its folder.
     """
     folder = library if isinstance(library, (str, os.PathLike)) else library.path

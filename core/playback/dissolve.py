@@ -50,7 +50,7 @@ def dissolve_jumps(frames, sprites, successor, render=None):
     ----------
     frames : sequence of ndarray (H, W, 4) uint8
         One image per output step, straight alpha, as the bake makes them
-        (:func:`core.bake.composite_sprite`); all of one shape.
+        (:func:`core.playback.bake.composite_sprite`); all of one shape.
     sprites : sequence of int, (n,)
         The sprite each frame shows (``ActorSolution.sprites``).
     successor : sequence of int

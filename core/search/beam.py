@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from ..costs.model import Batch
+from ..costs.state import Batch
 from ..errors import VideoSpritesError
 from ..io.library import predecessors
 from ..progress import check_cancel, report
@@ -50,7 +50,7 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patien
 
     Parameters
     ----------
-    model : core.control_costs.CostModel
+    model : core.costs.model.CostModel
     a : int
         Actor index.
     width : int
@@ -140,7 +140,7 @@ def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, can
 
     Actors are searched in ``order`` (default: as listed), each against the ones
     before it: leaders before their followers (see
-    :func:`core.optimize.formation_stages`).
+    :func:`core.search.replacement.formation_stages`).
 
     With a time limit the search is repeated with widths ``width``, ``2 width``,
     ``4 width`` ... and the best total is kept, so that it can be compared with

@@ -23,7 +23,7 @@ cost.
 
 import numpy as np
 
-from ..costs.model import Batch, wrap_angle
+from ..costs.state import Batch, wrap_angle
 from ..progress import check_cancel, report
 
 __all__ = ["reach_search", "path_term"]
@@ -51,7 +51,7 @@ def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=Fa
 
     Parameters
     ----------
-    model : core.control_costs.CostModel
+    model : core.costs.model.CostModel
     a : int
         Actor index (with a path, see :func:`path_term`).
     width : int

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .beam import beam_search, extend_beams, patience_for
-from ..costs.model import Batch
+from ..costs.state import Batch
 from ..errors import Cancelled, VideoSpritesError
 from ..progress import check_cancel, report
 from .shortest_paths import PathSets
@@ -80,10 +80,10 @@ class ApproxPaths:
 
     Parameters
     ----------
-    model : core.control_costs.CostModel
+    model : core.costs.model.CostModel
     plain : dict of int to PathSets
         Path sets under the plain smoothness cost, per library index (from
-        :func:`core.shortest_paths.load_or_compute_paths`).
+        :func:`core.search.shortest_paths.load_or_compute_paths`).
     n_nearest : int
         ``N`` for the lazily built variants.
     seed : int
@@ -482,7 +482,7 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
 
     Parameters
     ----------
-    model : core.control_costs.CostModel
+    model : core.costs.model.CostModel
     paths : ApproxPaths
     initial : list of ndarray
         Starting sequence per actor.
@@ -559,7 +559,7 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
                 break
     except Cancelled as err:
         # Cancels come only between changes, so seqs and the model agree: a caller
-        # that keeps the best so far (core.solution's keep_best_on_cancel) can use them.
+        # that keeps the best so far (core.search.solve's keep_best_on_cancel) can use them.
         model.active[:] = True
         total = model.total()
         history.append((time.monotonic() - t0, state["it"], total))

@@ -21,7 +21,7 @@ computed once and cached in the library::
                            of t is the sprite after t on S*(t -> i)
 
 The cache is keyed by ``N`` and a hash of the transition files; it is written
-with :func:`core.atomic.atomic_directory` and never holds pickles. Finding
+with :func:`core.io.atomic.atomic_directory` and never holds pickles. Finding
 transitions again replaces the whole ``transitions/`` folder, cache included.
 For modified costs (frame constraint, speed preference) rows are computed
 lazily, a batch at a time, and kept in memory.
@@ -392,7 +392,7 @@ def load_or_compute_paths(library, graph, n_nearest=200, progress=None, cancel=N
 
     Parameters
     ----------
-    library : core.library.Library
+    library : core.io.library.Library
     graph : TransitionGraph
         The library's transition costs.
     n_nearest : int

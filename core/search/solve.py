@@ -19,7 +19,8 @@ import numpy as np
 
 from ..io.atomic import atomic_write_json
 from .beam import beam_search_all, patience_for
-from ..costs.model import CostModel, jump_stats
+from ..costs.model import CostModel
+from ..costs.smoothness import jump_stats
 from ..errors import Cancelled, VideoSpritesError
 from .replacement import ApproxPaths, formation_stages, optimize, random_sequence
 from ..progress import report
@@ -189,8 +190,8 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
 
     Parameters
     ----------
-    spec : core.spec.AnimationSpec
-    libraries : list of core.library.Library
+    spec : core.spec.parse.AnimationSpec
+    libraries : list of core.io.library.Library
         The libraries the actors' ``library`` indices refer to.
     method : {"replace", "beam"}, optional
         Overrides ``spec.optimizer["method"]``.
@@ -202,7 +203,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         Read and write the shortest-path cache inside the libraries.
     on_improvement : callable, optional
         ``on_improvement(actor, sequence, total)``, passed to
-        :func:`core.optimize.optimize`; after the first run only for changes
+        :func:`core.search.replacement.optimize`; after the first run only for changes
         that beat the best run so far.
     on_snapshot : callable, optional
         ``on_snapshot(tracks, total)`` with ``tracks`` a list of
@@ -250,7 +251,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
     model = CostModel(spec, libraries, graph_list)
     snaps = None if on_snapshot is None else _Snapshots(model, on_snapshot, snapshot_interval)
     # Leaders before followers: beam search finds them in that order, and the optimizer
-    # settles each stage before the next one joins (see core.optimize.formation_stages).
+    # settles each stage before the next one joins (see core.search.replacement.formation_stages).
     stages = formation_stages(model)
     order = np.concatenate(stages) if stages else None
     rng = np.random.default_rng(spec.seed)
@@ -421,7 +422,7 @@ class ActorSolution:
         Whether the sprite is a mirrored copy.
     jumps : dict, optional
         How often and how visibly the track jumps
-        (:func:`core.control_costs.jump_stats`: ``jumps``, ``jumps_per_second``,
+        (:func:`core.costs.smoothness.jump_stats`: ``jumps``, ``jumps_per_second``,
         ``close_jumps``, ``shortest_gap``, ``repeats``, ``moving_repeats``,
         ``mean_cost``, ``mean_jump_cost``, ``typical_jump_cost``,
         ``natural_fraction``); the solution's ``"jumps"`` block. Derived from
@@ -485,7 +486,7 @@ def snapshot(model, library_paths=None):
 
     Parameters
     ----------
-    model : core.control_costs.CostModel
+    model : core.costs.model.CostModel
         Every actor must have a sequence.
     library_paths : list of str, optional
         How to name each library (default: its folder).

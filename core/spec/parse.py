@@ -165,7 +165,7 @@ class SpeedSpec:
 OPTIMIZER_DEFAULTS = {
     "method": "replace",      # or "beam"
     "init": "both",           # "beam", "random", "both" (optimize from each, keep the better), or
-                              # "reach" (beam, with each path walked by core.reach.reach_search)
+                              # "reach" (beam, with each path walked by core.search.reach.reach_search)
     "n_nearest": 200,         # N, the size of F(i) and B(i)
     "patience": 3000,         # failed tries in a row (per actor) that end the search
     "max_iterations": None,   # tries in all
@@ -174,7 +174,7 @@ OPTIMIZER_DEFAULTS = {
     "beam_width": 32,         # for the "beam" method
     "init_width": 8,          # beam width of the initial sequences
     "follower_width": 64,     # beam width that starts formation followers once their leaders settled
-    "reach_width": 400,       # sequences the reach search keeps per stretch of the path (core.reach)
+    "reach_width": 400,       # sequences the reach search keeps per stretch of the path (core.search.reach)
 }
 
 
@@ -298,7 +298,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
     ----------
     data : dict
         The JSON object. Actor ``library`` entries must already be indices
-        (:func:`core.resolve.resolve_spec` turns paths into indices and opens
+        (:func:`core.spec.resolve.resolve_spec` turns paths into indices and opens
         the libraries; see also :func:`library_refs`).
     fps : float, optional
         Output frame rate (the libraries'); the spec's ``fps`` wins when given.

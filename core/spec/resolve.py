@@ -4,7 +4,7 @@ Actors name their library by index into the given libraries or by path
 (relative to the spec's folder). :func:`resolve_spec` opens each library once,
 numbers them, and parses the spec against their frame rate and tags: what the
 ``solve`` command and Blender's *Solve* both need before
-:func:`core.solution.solve_animation`.
+:func:`core.search.solve.solve_animation`.
 """
 
 import os
@@ -23,8 +23,8 @@ class ResolvedSpec:
 
     Attributes
     ----------
-    spec : core.spec.AnimationSpec
-    libraries : list of core.library.Library
+    spec : core.spec.parse.AnimationSpec
+    libraries : list of core.io.library.Library
     paths : list of str
         Absolute folder of each library, in the same order (the solution names
         libraries by these).
@@ -52,7 +52,7 @@ def resolve_spec(data, libraries=(), base_dir=None, seed=None, cache=None):
     seed : int, optional
         Overrides the spec's ``seed``.
     cache : dict, optional
-        Absolute library path -> already open :class:`core.library.Library`,
+        Absolute library path -> already open :class:`core.io.library.Library`,
         used instead of opening the folder again (Blender keeps its libraries
         open). Not modified.
 

@@ -1,8 +1,8 @@
 """Synthetic footage with exact ground truth: the ``synth`` subcommand.
 
-A procedurally animated quadruped (:mod:`core.synth_creature`) walks, turns,
+A procedurally animated quadruped (:mod:`core.synth.creature`) walks, turns,
 stops and runs on a flat floor seen by a calibrated pinhole camera
-(:func:`core.synth_scene.synth_camera`), in front of green paper or a tiled
+(:func:`core.synth.scene.synth_camera`), in front of green paper or a tiled
 floor plate, with a soft contact shadow. Every frame comes with the truth:
 ground position, heading, gait phase, speed, state, whether the creature is
 fully inside the frame, its bounding box and lowest silhouette pixel, and

@@ -1,9 +1,9 @@
-"""The synthetic creature of :mod:`core.synth`: body plan, gait and wandering.
+"""The synthetic creature of :mod:`core.synth.clip`: body plan, gait and wandering.
 
 A small quadruped (think of a dog) made of ellipsoids (torso, chest, neck,
 head, snout, ears, tail) and four two-segment legs. Body coordinates: metres,
 ``x`` forward, ``y`` to the creature's left, ``z`` up, origin on the ground
-under the body centre. World coordinates follow :mod:`core.camera` (ground
+under the body centre. World coordinates follow :mod:`core.extraction.camera` (ground
 ``z = 0``, ``z`` up).
 
 :class:`Walker` decides where the creature goes (walk, run, stop, turn, steer

@@ -1,4 +1,4 @@
-"""Camera, backgrounds and rasterisation for :mod:`core.synth`.
+"""Camera, backgrounds and rasterisation for :mod:`core.synth.clip`.
 
 Everything the creature is drawn with is a convex polygon filled by OpenCV
 with ``LINE_AA`` into a small premultiplied BGRA layer that covers only the

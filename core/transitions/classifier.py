@@ -2,7 +2,7 @@
 
 A pair ``(i, j)`` of sprites is *acceptable* when one may stand in for the
 other at a cut. Each stage is a linear function of normalized difference
-features (:mod:`core.features`)::
+features (:mod:`core.transitions.features`)::
 
     score(f) = sum_k w_k * f_k / scale_k        accept when score <= threshold
 
@@ -367,7 +367,7 @@ def train_default(features, successor, strictness=1.0, seed=0, n_pairs=5000, sta
 
     Parameters
     ----------
-    features : core.features.SpriteFeatures
+    features : core.transitions.features.SpriteFeatures
     successor : ndarray (N,)
         Natural successors of the library.
     strictness : float
@@ -433,7 +433,7 @@ def train_from_labels(features, labels, successor, strictness=1.0, seed=0, n_pai
 
     Parameters
     ----------
-    features : core.features.SpriteFeatures
+    features : core.transitions.features.SpriteFeatures
     labels : ndarray (L, 3) int
         Rows ``i, j, acceptable`` (see :func:`read_labels`).
     successor : ndarray (N,)

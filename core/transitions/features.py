@@ -22,7 +22,7 @@ per-sprite vectors (:meth:`SpriteFeatures.cheap_vectors`), which lets stage 1
 use a k-d tree instead of comparing all pairs.
 
 The library's sprites are already perspective-corrected billboards on one
-raster (:mod:`core.library`); the small raster is that billboard shrunk with
+raster (:mod:`core.io.library`); the small raster is that billboard shrunk with
 ``cv2.INTER_AREA``, kept in memory as planar ``uint8`` (alpha, then R, G, B
 premultiplied by alpha): ``4 * h * w`` bytes per sprite.
 """
@@ -196,7 +196,7 @@ def compute_features(library, small=16, velocity_window=5, align=True, block=256
 
     Parameters
     ----------
-    library : core.library.Library
+    library : core.io.library.Library
         Loaded library (memory-mapped arrays are read block by block).
     small : int
         Longest side of the stage-2 raster, pixels.

@@ -2,9 +2,9 @@
 
 Pipeline (:func:`find_transitions`):
 
-1. Features per sprite (:mod:`core.features`).
+1. Features per sprite (:mod:`core.transitions.features`).
 2. A two-stage linear classifier, from labelled pairs or learned from the
-   footage (:mod:`core.classifier`).
+   footage (:mod:`core.transitions.classifier`).
 3. Stage 1: the stage-1 score is an L1 distance between scaled per-sprite
    vectors, so a ``scipy.spatial.cKDTree`` finds, block by block, for every
    sprite at most ``max_candidates`` nearest sprites within the stage-1
@@ -20,7 +20,7 @@ Pipeline (:func:`find_transitions`):
    ordinary frame; its natural successor is the mirror of its original's.
    A repeat ``i -> i`` is kept only for a sprite that stands still
    (:func:`drop_moving_repeats`).
-6. Saved with :func:`core.transition_store.save_transitions` (CSR, with the
+6. Saved with :func:`core.io.transition_store.save_transitions` (CSR, with the
    classifier weights and thresholds), plus ``transitions/structure.png``.
 """
 
@@ -61,7 +61,7 @@ class TransitionResult:
     costs : scipy.sparse.csr_matrix
         ``(N, N)`` float32, ``C[i, j]`` the cost of playing ``j`` right after
         ``i``, with explicit zeros for natural successors.
-    classifier : core.classifier.TwoStageClassifier
+    classifier : core.transitions.classifier.TwoStageClassifier
     stats : dict
         Pairs considered, passed stage 1, kept by stage 2, transitions, mean per
         frame, frames with none, seconds per stage.
@@ -93,8 +93,8 @@ def stage1_candidates(features, stage1, max_candidates=200, block=4096, workers=
 
     Parameters
     ----------
-    features : core.features.SpriteFeatures
-    stage1 : core.classifier.LinearStage
+    features : core.transitions.features.SpriteFeatures
+    stage1 : core.transitions.classifier.LinearStage
         Its score is the L1 distance between :meth:`SpriteFeatures.cheap_vectors`.
     max_candidates : int
         Nearest sprites (by stage-1 score) examined per sprite.
@@ -216,7 +216,7 @@ def transition_costs(successor, a, b, d):
     return sp.csr_matrix((cost.astype(np.float32), cols.astype(np.int32), indptr), shape=(n, n))
 
 
-#: Metres per frame below which a sprite stands still (as in :mod:`core.control_costs`: 3 mm/s at 30 fps).
+#: Metres per frame below which a sprite stands still (as in :mod:`core.costs`: 3 mm/s at 30 fps).
 STILL = 1e-4
 
 
@@ -339,10 +339,10 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
 
     Parameters
     ----------
-    library : str or core.library.Library
+    library : str or core.io.library.Library
         Library folder or loaded library.
     labels : str or ndarray (L, 3), optional
-        Labelled pairs (a CSV path, see :func:`core.classifier.read_labels`, or
+        Labelled pairs (a CSV path, see :func:`core.transitions.classifier.read_labels`, or
         rows ``i, j, acceptable``). Without them the classifier is learned
         from the footage (:func:`core.classifier.train_default`).
     strictness : float
@@ -365,7 +365,7 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
         rather than asked for).
     align : bool or "vertical"
         How sprites are aligned on the stage-2 raster (see
-        :func:`core.features.compute_features`). ``"vertical"`` by default:
+        :func:`core.transitions.features.compute_features`). ``"vertical"`` by default:
         the library's billboards already stand on their ground point, and
         where the body sits over the feet is part of the pose. On synthetic
         footage with gait-phase truth, full centroid alignment found 0.48 of

@@ -9,7 +9,7 @@ stage-1 candidates of a random sample of sprites (:func:`least_certain_pairs`).
 
 :class:`LabelSession` keeps the features, the classifier and the labels of one
 library in memory; the Blender operators are thin wrappers around it. Labels
-are saved as ``LIBRARY/labels.csv`` (:func:`core.classifier.write_labels`),
+are saved as ``LIBRARY/labels.csv`` (:func:`core.transitions.classifier.write_labels`),
 where ``find_transitions`` and the ``transitions`` command pick them up.
 """
 
@@ -38,8 +38,8 @@ def least_certain_pairs(features, classifier, successor, labelled=None, count=1,
 
     Parameters
     ----------
-    features : core.features.SpriteFeatures
-    classifier : core.classifier.TwoStageClassifier
+    features : core.transitions.features.SpriteFeatures
+    classifier : core.transitions.classifier.TwoStageClassifier
     successor : ndarray (N,)
     labelled : ndarray (L, 2) or (L, 3), optional
         Pairs already labelled (or otherwise not to offer).
@@ -94,7 +94,7 @@ def cut_strip(library, a, b, gap=6, background=(96, 96, 96)):
 
     Parameters
     ----------
-    library : core.library.Library
+    library : core.io.library.Library
     a, b : int
         The pair.
     gap : int
@@ -141,7 +141,7 @@ class LabelSession:
 
     Parameters
     ----------
-    library : str or core.library.Library
+    library : str or core.io.library.Library
     strictness : float
     seed : int
     progress, cancel : callable, optional

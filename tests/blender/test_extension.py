@@ -62,7 +62,7 @@ def test_zip_is_valid_and_holds_the_addon_and_only_its_platform_wheels(build_too
         names = zf.namelist()
         manifest = tomllib.loads(zf.read("blender_manifest.toml").decode("utf-8"))
     for required in ("__init__.py", "registration.py", "properties.py", "panels/main_panel.py",
-                     "core/cli.py", "core/library.py", "operators/_job.py"):
+                     "cli/__init__.py", "core/io/library.py", "operators/_job.py"):
         assert required in names
     top = {n.split("/")[0] for n in names}
     for dev_only in ("tests", "tools", "bench", "docs", ".ci", ".venv", "dist", "out",

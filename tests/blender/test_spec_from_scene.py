@@ -566,7 +566,7 @@ def test_repeated_ids_stay_unique(addon, scene, export):
 
 def test_core_accepts_the_exported_ids(addon, scene, export, walk_library):
     if not core_knows_ids(addon):
-        pytest.skip("core/spec.py does not accept constraint 'id' yet")
+        pytest.skip("core/spec/parse.py does not accept constraint 'id' yet")
     walker = make_actor(scene, "walker")
     other = make_actor(scene, "other", location=(1.0, 0.0, 0.0))
     add(walker, "SPEED", uid="fast")

@@ -131,7 +131,7 @@ def make_motion_library(dest, n_sprites=3000, fps=30.0, seed=0, tagged_runs=0.08
 
     Returns
     -------
-    core.library.Library
+    core.io.library.Library
     """
     rng = np.random.default_rng(seed)
     n0 = n_sprites // 2

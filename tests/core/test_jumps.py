@@ -10,8 +10,11 @@ import pytest
 import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
-from core.costs.model import (Batch, CostModel, footage_motion, jump_spacing, jump_stats, path_tightest_turn,
-                                typical_jump_cost)
+from core.costs.footage import footage_motion
+from core.costs.model import CostModel
+from core.costs.path import path_tightest_turn
+from core.costs.smoothness import jump_spacing, jump_stats, typical_jump_cost
+from core.costs.state import Batch
 from core.errors import Cancelled, VideoSpritesError
 from core.io.library import load_library
 from core.io.library_writer import LibraryWriter

@@ -7,7 +7,10 @@ import pytest
 import scipy.sparse as sp
 from numpy.testing import assert_allclose, assert_array_equal
 
-from core.costs.model import _DIRECT_MEMBERS, Batch, CostModel, polyline_distance
+from core.costs.collision import _DIRECT_MEMBERS
+from core.costs.model import CostModel
+from core.costs.path import polyline_distance
+from core.costs.state import Batch
 from core.io.library import load_library
 from core.io.library_writer import LibraryWriter
 from core.costs.motion import held_index, positions, step_frames

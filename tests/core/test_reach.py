@@ -1,11 +1,12 @@
-"""The path-reaching start (core.reach): walks a path to its end, on the model's own cost."""
+"""The path-reaching start (core.search.reach): walks a path to its end, on the model's own cost."""
 
 
 import numpy as np
 import pytest
 
 from core.search.beam import beam_search
-from core.costs.model import Batch, CostModel
+from core.costs.model import CostModel
+from core.costs.state import Batch
 from core.search.reach import path_term, reach_search
 from core.search.shortest_paths import TransitionGraph
 from core.spec.parse import parse_spec

@@ -8,7 +8,7 @@ Reduced sizes (a 6,000-sprite library, short sequences, 16 actors for (f));
 import numpy as np
 import pytest
 
-from core.costs.model import polyline_distance
+from core.costs.path import polyline_distance
 
 from motion_library import (make_motion_library, scene_a, scene_b, scene_c, scene_d, scene_e,
                             scene_f, solution_cost, solution_positions, solve_scene)

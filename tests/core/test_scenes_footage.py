@@ -10,7 +10,7 @@ runs every scene on about 30,000 such sprites and prints times.
 import numpy as np
 import pytest
 
-from core.costs.model import polyline_distance
+from core.costs.path import polyline_distance
 
 from footage_library import footage_scene_a, make_footage_library
 from motion_library import (scene_b, scene_c, scene_d, scene_e, scene_f,

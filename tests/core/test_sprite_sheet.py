@@ -1,4 +1,4 @@
-"""The tagging tool's strip of sprites (core.sprite_sheet)."""
+"""The tagging tool's strip of sprites (core.pictures.sprite_sheet)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Synthetic footage (core.synth, ``synth`` subcommand): video, truth, masks, errors."""
+"""Synthetic footage (core.synth.clip, ``synth`` subcommand): video, truth, masks, errors."""
 
 import json
 import os
