@@ -6,8 +6,8 @@ import bpy
 from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from ..core.extraction.camera import Camera
 from ..core.errors import VideoSpritesError
+from ..core.extraction.camera import Camera
 from ..scene import camera, libraries
 
 

@@ -12,8 +12,8 @@ import bpy
 from bpy.props import StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ..core.io.atomic import atomic_write_json
 from ..core.errors import VideoSpritesError
+from ..core.io.atomic import atomic_write_json
 from ..scene import actors, spec_from_scene
 from .solve import point_at_error
 

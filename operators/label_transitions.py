@@ -16,8 +16,8 @@ import bpy
 from bpy.props import EnumProperty, FloatProperty
 
 from ..core.errors import VideoSpritesError
-from ..core.transitions.labelling import LabelSession
 from ..core.progress import check_cancel, report
+from ..core.transitions.labelling import LabelSession
 from ..scene.images import rgba_to_image, show_image
 from ..scene.libraries import active_library
 from ._job import BackgroundJob, job_idle, library_job_poll

@@ -15,8 +15,7 @@ from bpy.props import IntProperty, StringProperty
 
 from ..core.errors import VideoSpritesError
 from ..scene import frame_rate
-from ..scene.libraries import (add_library, library_abspath, library_item, open_library, remove_library,
-                               stored_path)
+from ..scene.libraries import add_library, library_abspath, library_item, open_library, remove_library, stored_path
 
 
 def _row(context, index):

@@ -11,7 +11,7 @@ from bpy.props import StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from ..core.errors import VideoSpritesError
-from ..core.search.solve import load_solution
+from ..core.io.solution_file import load_solution
 from ..scene import actors, apply_solution, constraint_rows, frame_rate, libraries
 
 

@@ -7,8 +7,8 @@ import bpy
 from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from ..core.playback.bake import plate_path
 from ..core.errors import VideoSpritesError
+from ..core.playback.bake import plate_path
 from ..scene import libraries, plate
 
 

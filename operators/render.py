@@ -10,8 +10,8 @@ import os
 import bpy
 from bpy.props import BoolProperty
 
-from ..core.pictures.contact_sheet import write_contact_sheet
 from ..core.errors import VideoSpritesError
+from ..core.pictures.contact_sheet import write_contact_sheet
 from ..scene import render
 from ._job import job_idle
 

@@ -11,12 +11,11 @@ keys, cost rows, convergence picture), so reopening the file shows it.
 import bpy
 
 from ..core.errors import VideoSpritesError
+from ..core.search.solve import solution_from_result, solve_animation
 from ..core.spec.resolve import resolve_spec
-from ..core.search.solve import Solution, solve_animation
 from ..scene import actors, apply_solution, bake, libraries, preview, spec_from_scene
 from ..scene.constraint_rows import find_constraint
 from ._job import BackgroundJob, job_idle
-
 
 #: preview images a live update rewrites at once (about 4 ms at 128 x 128); the rest follow on the next
 #: timer ticks, so one update of a crowd of 64 stays within the viewport's 20 ms
@@ -84,7 +83,7 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
             result = solve_animation(resolved.spec, resolved.libraries, progress=progress, cancel=cancel,
                                      on_snapshot=lambda tracks, total: improve((tracks, total)),
                                      keep_best_on_cancel=True)
-            return Solution.from_result(result, resolved.paths)
+            return solution_from_result(result, resolved.paths)
 
         return work
 

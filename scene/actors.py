@@ -14,14 +14,13 @@ it). The preview image belongs to the actor and holds one sprite at a time;
 already on show.
 """
 
-import numpy as np
-
 import bpy
+import numpy as np
 
 from ..core.errors import VideoSpritesError
 from .images import write_rgba
-from .materials import unshaded_sprite
 from .libraries import library_abspath, open_library
+from .materials import unshaded_sprite
 
 __all__ = ["actor_objects", "create_actor", "set_library", "face_camera", "show_sprite", "preview_image",
            "forget_shown", "FACE_CAMERA", "SPRITE_NODE"]

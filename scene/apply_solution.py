@@ -16,9 +16,8 @@ image.
 
 import json
 
-import numpy as np
-
 import bpy
+import numpy as np
 
 from ..core.errors import VideoSpritesError
 from ..core.pictures.plot import convergence_plot
@@ -59,7 +58,7 @@ def apply_tracks(scene, tracks, previous=None, image_limit=None, left=None):
     tracks : iterable
         Objects with ``name``, ``frames`` (int, (n,), increasing scene frames),
         ``sprites`` (int, (n,)) and ``positions`` (float, (n, 2), metres on the
-        ground), e.g. :class:`core.search.solve.ActorSolution`. Each goes to the
+        ground), e.g. :class:`core.io.solution_file.ActorSolution`. Each goes to the
         actor object of that name; tracks without one are skipped (the artist
         may have deleted an actor while the solve ran).
     previous : dict, optional
@@ -168,7 +167,7 @@ def store_solution(scene, solution, sources=None):
     Parameters
     ----------
     scene : bpy.types.Scene
-    solution : core.search.solve.Solution
+    solution : core.io.solution_file.Solution
     sources : dict, optional
         Constraint id -> ``(object name, constraint name, kind)`` (from
         ``spec_from_scene``), naming the cost rows after the constraints in the UI.
@@ -206,7 +205,7 @@ def stored_solution(scene):
     VideoSpritesError
         When the text datablock holds no valid solution (e.g. edited by hand).
     """
-    from ..core.search.solve import Solution
+    from ..core.io.solution_file import Solution
 
     name = scene.video_sprites.solution_text
     text = bpy.data.texts.get(name) if name else None

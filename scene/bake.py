@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import bpy
 
-from ..core.playback.bake import read_bake, stage_actor, track_digest
 from ..core.errors import VideoSpritesError
+from ..core.playback.bake import read_bake, stage_actor, track_digest
 from ..core.progress import check_cancel
 from . import actors, keyframes, materials
 from .apply_solution import stored_solution
@@ -41,7 +41,7 @@ class BakePlan:
     """One actor's bake: what to write where (plain data, safe to hand to a worker thread)."""
 
     object_name: str
-    track: object  # core.search.solve.ActorSolution
+    track: object  # core.io.solution_file.ActorSolution
     library: object  # core.io.library.Library
     folder: str
     dissolve: bool = False  # cross-dissolve each jump over one frame

@@ -17,13 +17,12 @@ with square pixels).
 
 import os
 
-import numpy as np
-
 import bpy
+import numpy as np
 from mathutils import Matrix
 
-from ..core.extraction.camera import Camera, load_camera
 from ..core.errors import VideoSpritesError
+from ..core.extraction.camera import Camera, load_camera
 from . import actors
 
 __all__ = ["camera_from_file", "camera_matrix_world", "SENSOR_WIDTH"]

@@ -6,9 +6,8 @@ arrays are top row first, uint8. Everything that crosses goes through here.
 
 import os
 
-import numpy as np
-
 import bpy
+import numpy as np
 
 from ..core.transitions.find import STRUCTURE_PNG
 

@@ -11,9 +11,8 @@ solve rewrites three curves of 64 actors a few times a second, and one
 ``keyframe_insert`` per key would take seconds.
 """
 
-import numpy as np
-
 import bpy
+import numpy as np
 
 __all__ = ["fcurves", "find_fcurve", "set_keys", "clear_keys", "evaluate"]
 

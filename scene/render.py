@@ -19,8 +19,8 @@ import shutil
 
 import bpy
 
-from ..core.io.atomic import make_temp
 from ..core.errors import VideoSpritesError
+from ..core.io.atomic import make_temp
 from ..core.progress import check_cancel, report
 from . import actors, plate
 from .bake import bake_state

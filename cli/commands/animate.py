@@ -101,7 +101,7 @@ class AnimateReport:
         The saved .blend.
     stages : list of (str, float, str)
         ``(stage, seconds, summary)`` in order.
-    solution : core.search.solve.Solution
+    solution : core.io.solution_file.Solution
     frames : list of str
         Rendered PNGs (empty without rendering).
     movie, sheet : str or None
@@ -291,8 +291,8 @@ def _save(path):
 def _solve(scene, seed, time_limit, log):
     import bpy
 
+    from ...core.search.solve import solution_from_result, solve_animation
     from ...core.spec.resolve import resolve_spec
-    from ...core.search.solve import Solution, solve_animation
     from ...scene import apply_solution, libraries, spec_from_scene
 
     made = spec_from_scene.spec_from_scene(scene, bpy.context.evaluated_depsgraph_get(), seed=seed,
@@ -305,7 +305,7 @@ def _solve(scene, seed, time_limit, log):
             cache[actor["library"]] = libraries.open_library(actor["library"])
     resolved = resolve_spec(made.data, cache=cache)
     result = solve_animation(resolved.spec, resolved.libraries, progress=log.progress())
-    solution = Solution.from_result(result, resolved.paths)
+    solution = solution_from_result(result, resolved.paths)
     apply_solution.apply_tracks(scene, solution.actors)
     apply_solution.store_solution(scene, solution, made.sources)
     return solution, made

@@ -1,7 +1,7 @@
 """``calibrate``: write CAMERA.json from a checkerboard or marked ground points."""
 
-from ...core.extraction.calibration import calibrate_checkerboard, calibrate_ground_points, read_ground_points
 from ...core.errors import VideoSpritesError
+from ...core.extraction.calibration import calibrate_checkerboard, calibrate_ground_points, read_ground_points
 from ...core.extraction.footage import open_footage
 
 HELP = "write a ground-calibrated CAMERA.json from checkerboard views or marked ground points"

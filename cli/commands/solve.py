@@ -4,9 +4,10 @@ import os
 
 from ...core.errors import VideoSpritesError
 from ...core.progress import TextProgress
-from ...core.spec.resolve import resolve_spec
-from ...core.search.solve import solution_dict, solve_animation, write_solution
+from ...core.io.solution_file import write_solution
+from ...core.search.solve import solution_dict, solve_animation
 from ...core.spec.parse import load_spec_json
+from ...core.spec.resolve import resolve_spec
 
 HELP = "optimize the actors' sprite sequences for an animation spec (Sections 4 and 5)"
 

@@ -19,8 +19,8 @@ import csv
 import cv2
 import numpy as np
 
-from .camera import Camera
 from ..errors import VideoSpritesError
+from .camera import Camera
 from .footage import open_footage
 
 __all__ = ["calibrate_checkerboard", "calibrate_ground_points", "read_ground_points", "reprojection_error"]

@@ -33,13 +33,13 @@ The JSON form (written by :meth:`Camera.to_json`, read by :func:`load_camera`)::
 (``origin`` is optional for ``topdown``.)
 """
 
-import json
 
 import cv2
 import numpy as np
 
-from ..io.atomic import atomic_write_json
 from ..errors import VideoSpritesError
+from ..io.atomic import atomic_write_json
+from ..io.json_files import read_json
 
 __all__ = ["Camera", "FrameRegistrar", "load_camera", "look_at", "UNCALIBRATED"]
 
@@ -248,16 +248,7 @@ class Camera:
 
 def load_camera(path):
     """Read a camera JSON file, with a clear error naming ``path`` if it is bad."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            d = json.load(fh)
-    except FileNotFoundError:
-        raise VideoSpritesError(f"{path}: camera file not found") from None
-    except (OSError, ValueError) as err:
-        raise VideoSpritesError(f"{path}: camera file does not parse: {err}") from None
-    if not isinstance(d, dict):
-        raise VideoSpritesError(f"{path}: camera file does not parse: not a JSON object")
-    return Camera.from_json(d, source=str(path))
+    return Camera.from_json(read_json(path, "camera file"), source=str(path))
 
 
 _EDGE = 18  # pixels: three times the high-pass filter's sigma

@@ -26,15 +26,15 @@ import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .billboard import Raster, billboard_homography, ground_point, warp_to_billboard
-from .camera import UNCALIBRATED, Camera, FrameRegistrar, load_camera
 from ..errors import VideoSpritesError
-from .footage import open_footage
-from .keying import apply_key, choose_key, fit_key, frame_background
 from ..io.library import file_sha256
 from ..io.library_writer import LibraryWriter
-from .mosaic import BackgroundMosaic
 from ..progress import check_cancel, report
+from .billboard import Raster, billboard_homography, ground_point, warp_to_billboard
+from .camera import UNCALIBRATED, Camera, FrameRegistrar, load_camera
+from .footage import open_footage
+from .keying import apply_key, choose_key, fit_key, frame_background
+from .mosaic import BackgroundMosaic
 from .subjects import Subject, find_subjects, subject_alpha
 
 __all__ = ["ExtractOptions", "ExtractResult", "extract", "library_paths", "DROP_REASONS"]

@@ -30,13 +30,13 @@ mirrors sprite ``i``.
 """
 
 import hashlib
-import json
 import os
 
 import numpy as np
 
-from .atomic import atomic_write_json
 from ..errors import VideoSpritesError
+from .atomic import atomic_write_json
+from .json_files import read_json
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "BACKGROUND_PNG", "ARRAYS", "Library", "load_library", "file_sha256", "save_tags",
            "predecessors"]
@@ -148,14 +148,10 @@ def load_library(path, mmap=True):
     if not os.path.isdir(path):
         _fail(path, "no such folder")
     mpath = os.path.join(path, "manifest.json")
-    try:
-        with open(mpath, encoding="utf-8") as fh:
-            manifest = json.load(fh)
-    except FileNotFoundError:
+    if not os.path.isfile(mpath):
         _fail(path, "manifest.json is missing (not a sprite library, or extraction did not finish)")
-    except (OSError, ValueError) as err:
-        _fail(path, f"manifest.json is unreadable: {err}")
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+    manifest = read_json(mpath, "sprite library manifest")
+    if manifest.get("format") != FORMAT:
         _fail(path, f"manifest.json is not a {FORMAT} manifest")
     version = manifest.get("version")
     if version != FORMAT_VERSION:
@@ -188,9 +184,8 @@ def load_library(path, mmap=True):
     tags = {}
     tpath = os.path.join(path, "tags.json")
     if os.path.exists(tpath):
+        raw = read_json(tpath, "sprite library tags")
         try:
-            with open(tpath, encoding="utf-8") as fh:
-                raw = json.load(fh)
             tags = {str(k): np.asarray(v, dtype=np.int64) for k, v in raw.items()}
         except (OSError, ValueError, TypeError, AttributeError) as err:
             _fail(path, f"tags.json is unreadable: {err}")

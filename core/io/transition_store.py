@@ -20,8 +20,9 @@ import os
 import numpy as np
 import scipy.sparse as sp
 
-from .atomic import atomic_directory
 from ..errors import VideoSpritesError
+from .atomic import atomic_directory
+from .json_files import read_json
 
 __all__ = ["TRANSITIONS_FORMAT", "TRANSITIONS_VERSION", "save_transitions", "load_transitions",
            "has_transitions"]
@@ -92,9 +93,8 @@ def load_transitions(library):
     if not os.path.isfile(jpath):
         raise VideoSpritesError(f"sprite library {library.path} has no transitions yet; "
                                 "run 'transitions' on it (Find Transitions in Blender) first")
+    info = read_json(jpath, "transitions record")
     try:
-        with open(jpath, encoding="utf-8") as fh:
-            info = json.load(fh)
         data = np.load(os.path.join(folder, "cost_data.npy"), allow_pickle=False)
         indices = np.load(os.path.join(folder, "cost_indices.npy"), allow_pickle=False)
         indptr = np.load(os.path.join(folder, "cost_indptr.npy"), allow_pickle=False)

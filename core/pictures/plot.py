@@ -11,8 +11,8 @@ import os
 import cv2
 import numpy as np
 
-from ..io.atomic import atomic_write_bytes
 from ..errors import VideoSpritesError
+from ..io.atomic import atomic_write_bytes
 
 __all__ = ["convergence_plot", "write_png"]
 

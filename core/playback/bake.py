@@ -29,7 +29,6 @@ cancelled bake leaves the old sequence as it was.
 """
 
 import hashlib
-import json
 import os
 import shutil
 from dataclasses import dataclass
@@ -37,11 +36,12 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..io.atomic import make_temp, atomic_write_json
-from .dissolve import dissolve_jumps
 from ..errors import VideoSpritesError
+from ..io.atomic import atomic_write_json, make_temp
+from ..io.json_files import read_json
 from ..io.library import BACKGROUND_PNG
 from ..progress import check_cancel, report
+from .dissolve import dissolve_jumps
 
 __all__ = ["BAKE_FORMAT", "BAKE_VERSION", "BAKE_JSON", "BACKGROUND_PNG", "BakeRecord", "composite_sprite",
            "bake_actor", "stage_actor", "StagedBake", "read_bake", "track_digest", "plate_path", "frame_file"]
@@ -144,13 +144,9 @@ def read_bake(folder):
     """
     folder = os.path.abspath(os.fspath(folder))
     path = os.path.join(folder, BAKE_JSON)
-    try:
-        with open(path, encoding="utf-8") as fh:
-            d = json.load(fh)
-    except FileNotFoundError:
+    d = read_json(path, "bake record", missing_ok=True)
+    if d is None:
         return None
-    except (OSError, ValueError) as err:
-        raise VideoSpritesError(f"{path}: bake record does not parse: {err}", path=path) from None
     try:
         if d.get("format") != BAKE_FORMAT or d.get("version") != BAKE_VERSION:
             raise ValueError(f"not a {BAKE_FORMAT} version {BAKE_VERSION} record")
@@ -285,7 +281,7 @@ def bake_actor(actor, library, folder, progress=None, cancel=None, dissolve=Fals
 
     Parameters
     ----------
-    actor : core.search.solve.ActorSolution
+    actor : core.io.solution_file.ActorSolution
         Needs ``name``, ``frames`` (consecutive) and ``sprites``.
     library : core.io.library.Library
         The library the sprites index.

@@ -35,10 +35,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .beam import beam_search, extend_beams, patience_for
 from ..costs.state import Batch
 from ..errors import Cancelled, VideoSpritesError
 from ..progress import check_cancel, report
+from .beam import beam_search, extend_beams, patience_for
 from .shortest_paths import PathSets
 
 __all__ = ["ApproxPaths", "OptimizeResult", "optimize", "random_sequence", "assemble_rows", "fit_lengths",

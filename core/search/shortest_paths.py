@@ -36,8 +36,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from ..io.atomic import atomic_directory
 from ..errors import VideoSpritesError
+from ..io.atomic import atomic_directory
+from ..io.json_files import read_json
 from ..progress import check_cancel, report
 
 __all__ = ["PathSets", "TransitionGraph", "compute_rows", "estimate_limit", "load_or_compute_paths",
@@ -369,8 +370,7 @@ def _cache_dir(library, n_nearest):
 
 def _read_cache(folder, key, n_nearest, m):
     try:
-        with open(os.path.join(folder, "paths.json"), encoding="utf-8") as fh:
-            meta = json.load(fh)
+        meta = read_json(os.path.join(folder, "paths.json"), "shortest-path cache")
         if (meta.get("version") != _CACHE_VERSION or meta.get("key") != key
                 or meta.get("n_nearest") != n_nearest or meta.get("count") != m):
             return None
@@ -382,7 +382,7 @@ def _read_cache(folder, key, n_nearest, m):
                     return None
                 arrays[f"{side}_{k}"] = a
         return float(meta["limit"]), arrays
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, VideoSpritesError):
         return None
 
 

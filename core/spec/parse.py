@@ -15,7 +15,6 @@ non-empty string, e.g. Blender's constraint row id): it is kept on the parsed
 constraint and echoed in the solution's cost rows.
 """
 
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -23,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SpecError
+from ..io.json_files import read_json
 
 __all__ = ["ActorSpec", "LocationSpec", "PathSpec", "CollisionSpec", "FrameSpec", "LengthSpec",
            "SpeedSpec", "AnimationSpec", "CONSTRAINT_TYPES", "parse_spec", "load_spec_json",
@@ -255,16 +255,7 @@ class _Ctx:
 
 def load_spec_json(path):
     """Read a spec file as a dict, with a clear error when it is missing or not JSON."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except FileNotFoundError:
-        raise SpecError(f"spec {path}: no such file", path=path) from None
-    except (OSError, ValueError) as err:
-        raise SpecError(f"spec {path}: not readable JSON ({err})", path=path) from None
-    if not isinstance(data, dict):
-        raise SpecError(f"spec {path}: the top level must be an object", path=path)
-    return data
+    return read_json(path, "spec", error=SpecError)
 
 
 def library_refs(data, base_dir=None):

@@ -29,11 +29,11 @@ import cv2
 import numpy as np
 
 from ..errors import VideoSpritesError
+from ..io.json_files import read_json
 from ..io.npystream import NpyStreamWriter
 from ..progress import check_cancel, report
 from .creature import LEGS, RUN_THRESHOLD, STOP_SPEED, FootPlanter, Walker, dimensions, pose
-from .scene import (CreatureRasteriser, NoiseBank, green_background, plate_background,
-                          synth_camera)
+from .scene import CreatureRasteriser, NoiseBank, green_background, plate_background, synth_camera
 
 __all__ = ["TRUTH_FORMAT", "TRUTH_VERSION", "BACKGROUNDS", "SynthScene", "render_frames", "render_topdown",
            "synthesize", "load_truth", "truth_arrays", "output_paths"]
@@ -415,14 +415,8 @@ def load_truth(path):
         As written; ``Camera.from_json(truth["camera"])`` gives the camera and
         :func:`truth_arrays` the per-frame fields as arrays.
     """
-    try:
-        with open(path, encoding="utf-8") as fh:
-            d = json.load(fh)
-    except FileNotFoundError:
-        raise VideoSpritesError(f"{path}: synth truth file not found") from None
-    except (OSError, ValueError) as err:
-        raise VideoSpritesError(f"{path}: synth truth file does not parse: {err}") from None
-    if not isinstance(d, dict) or d.get("format") != TRUTH_FORMAT:
+    d = read_json(path, "synth truth file")
+    if d.get("format") != TRUTH_FORMAT:
         raise VideoSpritesError(f"{path}: not a {TRUTH_FORMAT} file")
     if d.get("version") != TRUTH_VERSION:
         raise VideoSpritesError(f"{path}: truth version {d.get('version')!r} is not supported")

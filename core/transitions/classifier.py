@@ -49,8 +49,8 @@ import os
 import numpy as np
 from scipy.optimize import minimize
 
-from ..io.atomic import atomic_write_bytes
 from ..errors import VideoSpritesError
+from ..io.atomic import atomic_write_bytes
 from .features import CHEAP_FEATURES, FEATURE_NAMES
 
 __all__ = ["LinearStage", "TwoStageClassifier", "fit_logistic", "cross_validate", "sample_default_pairs",

@@ -32,13 +32,13 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..io.atomic import atomic_write_bytes
-from .classifier import read_labels, train_default, train_from_labels
 from ..errors import VideoSpritesError
-from .features import compute_features
+from ..io.atomic import atomic_write_bytes
 from ..io.library import Library, load_library, predecessors
-from ..progress import check_cancel, report
 from ..io.transition_store import save_transitions
+from ..progress import check_cancel, report
+from .classifier import read_labels, train_default, train_from_labels
+from .features import compute_features
 
 __all__ = ["TransitionResult", "find_transitions", "stage1_candidates", "stage2_differences",
            "transition_costs", "drop_moving_repeats", "STILL", "transition_stats", "structure_image", "write_structure_png",

@@ -18,10 +18,10 @@ import os
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .classifier import read_labels, train_default, train_from_labels, write_labels
 from ..errors import VideoSpritesError
-from .features import compute_features
 from ..io.library import Library, load_library
+from .classifier import read_labels, train_default, train_from_labels, write_labels
+from .features import compute_features
 from .find import labels_path, predecessors
 
 __all__ = ["least_certain_pairs", "cut_strip", "set_label", "LabelSession"]

@@ -174,7 +174,7 @@ def test_a_malformed_track_names_the_actor_and_keys_nothing(addon, library):
 
 def test_apply_tracks_takes_actor_solutions(addon, library):
     apply = mod(addon, "scene.apply_solution")
-    solution = mod(addon, "core.search.solve")
+    solution = mod(addon, "core.io.solution_file")
     a = make_actor(addon, "A", (0.1, 0.1, 0.0))
     tr = track("A", n=10)
     sol = solution.ActorSolution("A", library.path, 0, tr.frames, tr.sprites, tr.positions,
@@ -203,7 +203,7 @@ def solution_dict(library, tracks):
 
 def test_store_and_reload_the_solution(addon, library, tmp_path):
     apply = mod(addon, "scene.apply_solution")
-    Solution = mod(addon, "core.search.solve").Solution
+    Solution = mod(addon, "core.io.solution_file").Solution
     image_to_rgba = mod(addon, "scene.images").image_to_rgba
     scene = bpy.context.scene
     make_actor(addon, "A", (0.0, 0.0, 0.0))

@@ -35,8 +35,8 @@ def library(addon, tmp_path):
 
 def test_find_transitions_writes_them_and_loads_the_picture(addon, library):
     assert bpy.ops.video_sprites.find_transitions(strictness=1.0) == {"FINISHED"}
-    lib = core(addon, "library").load_library(library)
-    costs, info = core(addon, "transition_store").load_transitions(lib)
+    lib = core(addon, "io.library").load_library(library)
+    costs, info = core(addon, "io.transition_store").load_transitions(lib)
     state = bpy.context.window_manager.video_sprites_transitions
     assert state.library_path == os.path.normpath(library)
     assert state.transitions == info["stats"]["transitions"] > 0
@@ -79,7 +79,7 @@ def test_label_transitions_accept_reject_retrain(addon, library):
     image = bpy.data.images["VS Transition Pair"]
     assert tuple(image.size) == (4 * 32 + 6, 32)
     # the strip holds the sprites a, a+1 | b, b+1, drawn bottom row first
-    strip = core(addon, "labelling").cut_strip(core(addon, "library").load_library(library), a, b)
+    strip = core(addon, "transitions.labelling").cut_strip(core(addon, "io.library").load_library(library), a, b)
     pixels = np.empty(len(image.pixels), np.float32)
     image.pixels.foreach_get(pixels)
     got = pixels.reshape(32, 4 * 32 + 6, 4)[::-1]

@@ -12,7 +12,7 @@ from core.playback.bake import (BAKE_JSON, bake_actor, composite_sprite, plate_p
 from core.errors import Cancelled, VideoSpritesError
 from core.io.library import load_library
 from core.io.library_writer import LibraryWriter
-from core.search.solve import ActorSolution
+from core.io.solution_file import ActorSolution
 
 from unwritable import read_only
 

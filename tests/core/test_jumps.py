@@ -20,7 +20,8 @@ from core.io.library import load_library
 from core.io.library_writer import LibraryWriter
 from core.search.replacement import ApproxPaths, _move, candidates, grow_search, part_batch, random_sequence
 from core.search.shortest_paths import TransitionGraph, load_or_compute_paths
-from core.search.solve import Solution, solution_dict, solve_animation
+from core.io.solution_file import Solution
+from core.search.solve import solution_dict, solution_from_result, solve_animation
 from core.spec.parse import parse_spec
 from core.io.transition_store import load_transitions, save_transitions
 
@@ -134,7 +135,7 @@ def test_solution_reports_jumps_per_actor(motion, tmp_path):
             "constraints": [{"type": "location", "actor": "h", "target": [0.4, 0.2], "window": [1.5, 2]}],
             "optimizer": {"max_iterations": 200, "n_nearest": 60, "init": "random"}}
     res = solve_animation(parse_spec(data, fps=motion.fps), [motion])
-    sol = Solution.from_result(res)
+    sol = solution_from_result(res)
     seq = res.sequences[0]
     succ = np.asarray(motion.successor)
     jumps = sol.actors[0].jumps

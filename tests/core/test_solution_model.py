@@ -9,8 +9,8 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from core.errors import Cancelled, VideoSpritesError
-from core.search.solve import (ActorSolution, Solution, _Snapshots, _jsonable, load_solution, snapshot,
-                           solution_dict, solve_animation, write_solution)
+from core.io.solution_file import ActorSolution, Solution, jsonable, load_solution, write_solution
+from core.search.solve import _Snapshots, snapshot, solution_dict, solution_from_result, solve_animation
 from core.spec.parse import parse_spec
 
 from motion_library import make_motion_library
@@ -52,7 +52,7 @@ def test_cost_rows_carry_the_constraint_ids(solved):
 
 
 def test_solution_dict_is_the_solution_format(solved, lib):
-    sol = Solution.from_result(solved, ["LIB"]).to_dict()
+    sol = solution_from_result(solved, ["LIB"]).to_dict()
     assert list(sol) == ["format", "version", "fps", "seed", "method", "total_cost", "actors", "costs", "unmet",
                          "history", "stats"]
     assert (sol["format"], sol["version"], sol["fps"], sol["method"]) == ("video-sprites-solution", 1, 30.0,
@@ -70,14 +70,14 @@ def test_solution_dict_is_the_solution_format(solved, lib):
         assert_array_equal([f["velocity"] for f in entry["frames"]], b.v[0, :n])
         assert [f["mirrored"] for f in entry["frames"]] == [bool(lib.mirrored[s]) for s in solved.sequences[a]]
         assert all(type(f["sprite"]) is int and type(f["mirrored"]) is bool for f in entry["frames"])
-    assert sol["costs"] == _jsonable(solved.model.breakdown())
+    assert sol["costs"] == jsonable(solved.model.breakdown())
     assert sol["total_cost"] == pytest.approx(sum(c["cost"] for c in sol["costs"]))
     assert sol["history"] == [[round(t, 4), i, c] for t, i, c in solved.history]
     assert solution_dict(solved)["actors"][0]["library"] == lib.path
 
 
 def test_round_trip_through_json_and_a_file(solved, tmp_path):
-    s = Solution.from_result(solved)
+    s = solution_from_result(solved)
     assert isinstance(s.actors[0], ActorSolution)
     a = s.actor("right")
     assert (a.frames.dtype, a.sprites.dtype, a.positions.dtype, a.velocities.dtype, a.mirrored.dtype) == (
@@ -139,7 +139,7 @@ def test_load_solution_errors(tmp_path):
     with pytest.raises(VideoSpritesError, match="no such file"):
         load_solution(str(tmp_path / "none.json"))
     (tmp_path / "bad.json").write_text("{not json")
-    with pytest.raises(VideoSpritesError, match="not readable JSON"):
+    with pytest.raises(VideoSpritesError, match="does not parse as JSON"):
         load_solution(str(tmp_path / "bad.json"))
 
 
@@ -147,7 +147,7 @@ def test_snapshots_are_consistent_improving_and_end_with_the_solution(lib):
     shots, improvements = [], []
     res = solve_animation(_spec(lib), [lib], on_snapshot=lambda tracks, total: shots.append((tracks, total)),
                           snapshot_interval=0.0, on_improvement=lambda a, s, t: improvements.append(t))
-    final = Solution.from_result(res)
+    final = solution_from_result(res)
     # Every improvement that beat the best run so far is shown (interval 0), then the result
     # if it is not the last shown.
     assert improvements and len(shots) in (len(improvements), len(improvements) + 1)
@@ -174,7 +174,7 @@ def test_snapshot_interval_holds_changes_back(lib):
                           snapshot_interval=1e9)
     # The first improvement is shown at once; every later one is held back until the end.
     assert len(shots) == 2
-    assert shots[-1] == Solution.from_result(res).actors
+    assert shots[-1] == solution_from_result(res).actors
     assert shots[0] != shots[-1]
     stamps = []
     solve_animation(_spec(lib, max_iterations=1500, init="random"), [lib],
@@ -218,7 +218,7 @@ def test_cancel_keeps_the_best_so_far(lib):
     assert res.stats["stopped"] == "cancelled"
     assert res.stats["runs"][-1]["stopped"] == "cancelled"
     assert res.stats["total"] <= res.history[0][2]
-    sol = Solution.from_result(res)
+    sol = solution_from_result(res)
     assert sol.total_cost == pytest.approx(res.stats["total"])
     assert shots[-1] == pytest.approx(res.stats["total"])
     # The cancel comes after a count of improvements, not a time: the same solve again.
@@ -244,7 +244,7 @@ def test_cancel_in_a_later_run_keeps_the_better_run(lib):
     assert [r["stopped"] for r in runs] == ["iterations", "cancelled"]
     assert res.stats["stopped"] == "cancelled"
     assert res.stats["total"] == min(r["total"] for r in runs)
-    assert Solution.from_result(res).total_cost == pytest.approx(res.stats["total"])
+    assert solution_from_result(res).total_cost == pytest.approx(res.stats["total"])
 
 
 def test_cancel_before_any_sequence_raises(lib):

@@ -332,7 +332,7 @@ def test_render_frames_checks_arguments_eagerly():
 
 def test_load_truth_rejects_bad_files(tmp_path):
     p = tmp_path / "t.json"
-    with pytest.raises(VideoSpritesError, match="not found"):
+    with pytest.raises(VideoSpritesError, match="no such file"):
         load_truth(p)
     p.write_text("{nope")
     with pytest.raises(VideoSpritesError, match="does not parse"):

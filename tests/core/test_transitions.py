@@ -345,7 +345,7 @@ def test_corrupt_and_old_libraries(tmp_path):
     with pytest.raises(VideoSpritesError, match="version 0 is not supported"):
         find_transitions(dest)
     open(mpath, "w").write("{not json")
-    with pytest.raises(VideoSpritesError, match="unreadable"):
+    with pytest.raises(VideoSpritesError, match="manifest.json: does not parse as JSON"):
         find_transitions(dest)
     assert not os.path.exists(os.path.join(dest, "transitions"))
 
