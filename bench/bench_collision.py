@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 import core.costs.model as cc  # noqa: E402
 from core.costs.model import CostModel  # noqa: E402
 from core.costs.state import Batch  # noqa: E402
-from core.search.replacement import random_sequence  # noqa: E402
+from core.search.moves import random_sequence  # noqa: E402
 from core.search.shortest_paths import TransitionGraph  # noqa: E402
 from core.spec.parse import parse_spec  # noqa: E402
 from core.io.transition_store import load_transitions  # noqa: E402

@@ -11,34 +11,132 @@ from .footage import footage_motion
 from .state import STILL, wrap_angle
 from .term import Term
 
-__all__ = ["PathTerm", "polyline_distance", "path_tightest_turn"]
+__all__ = ["PathTerm", "Polyline", "polyline_distance", "path_tightest_turn"]
 
 _TRACK_AHEAD = 16  # steps past the latest row's last segment change searched first for the next one
 
 
+class Polyline:
+    """A path of line segments (Section 5.2), with the geometry every user of a path shares.
+
+    The path term, the reach search, the path's report and the spec's checks
+    all measure a path through one of these, so its segment rule is written
+    once.
+
+    Parameters
+    ----------
+    points : array_like (K + 1, 2)
+        Vertices, metres; consecutive points differ.
+
+    Attributes
+    ----------
+    a : ndarray (K, 2)
+        Each segment's start.
+    len : ndarray (K,)
+        Segment lengths.
+    d : ndarray (K, 2)
+        Each segment's end minus its start.
+    u, perp : ndarray (K, 2)
+        Unit direction of each segment, and its left normal.
+    ang : ndarray (K,)
+        Direction of each segment, radians.
+    end : ndarray (K,)
+        Projection of each segment's end on its own direction: a point ``p``
+        has passed segment ``j`` when ``p . u[j] >= end[j]``.
+    before, after : ndarray (K,)
+        Length of the segments before and after each one.
+    total : float
+        The path's length.
+    """
+
+    def __init__(self, points):
+        pts = np.asarray(points, np.float64)
+        self.points = pts
+        self.a = pts[:-1]
+        self.d = d = np.diff(pts, axis=0)
+        self.len = np.linalg.norm(d, axis=1)
+        self.u = d / self.len[:, None]
+        self.perp = np.stack([-self.u[:, 1], self.u[:, 0]], 1)
+        self.ang = np.arctan2(self.u[:, 1], self.u[:, 0])
+        au = np.einsum("ij,ij->i", self.a, self.u)
+        self.end = self.len + au
+        self.before = np.concatenate([[0.0], np.cumsum(self.len)[:-1]])
+        self.after = np.concatenate([np.cumsum(self.len[::-1])[::-1][1:], [0.0]])
+        self.total = float(self.len.sum())
+
+    @property
+    def segments(self):
+        return len(self.len)
+
+    def distance(self, points):
+        """Distance of each point ``(..., 2)`` to the path (its segments, not their lines)."""
+        p = np.asarray(points, np.float64)[..., None, :]
+        d = self.d
+        t = np.clip(np.sum((p - self.a) * d, axis=-1) / np.sum(d * d, axis=-1), 0.0, 1.0)
+        q = self.a + t[..., None] * d
+        return np.min(np.linalg.norm(p - q, axis=-1), axis=-1)
+
+    def tightest_turn(self):
+        """Smallest turning radius: at each inner vertex, the mean of its two segments' lengths over the
+        turn angle (``inf`` for a straight line)."""
+        if self.segments < 2:
+            return float("inf")
+        ang = np.abs(wrap_angle(np.diff(self.ang)))
+        turning = ang > 1e-9
+        if not turning.any():
+            return float("inf")
+        return float(np.min(0.5 * (self.len[:-1] + self.len[1:])[turning] / ang[turning]))
+
+    def advance(self, p, seg):
+        """Segments ``seg`` (N,) moved on past every segment whose end the points ``p`` (N, 2) have passed.
+
+        The segment rule of eq. 8's tracking, one step at a time: a point moves
+        on to segment ``j + 1`` once its projection on segment ``j`` passes that
+        segment's end (never past the last segment).
+        """
+        last = self.segments - 1
+        for _ in range(self.segments):
+            nxt = (np.einsum("ij,ij->i", p, self.u[seg]) >= self.end[seg]) & (seg < last)
+            if not nxt.any():
+                break
+            seg = seg + nxt
+        return seg
+
+    def offsets(self, p, seg):
+        """``(off, along, over)`` of points ``p`` (N, 2) on segments ``seg`` (N,).
+
+        ``off``: signed distance from the segment's line; ``along``: how far
+        along the segment; ``over``: how far beyond either of its ends (walking
+        on past a segment's end counts as leaving the path).
+        """
+        rel = p - self.a[seg]
+        along = np.einsum("ij,ij->i", rel, self.u[seg])
+        off = np.einsum("ij,ij->i", rel, self.perp[seg])
+        over = np.maximum(along - self.len[seg], 0.0) + np.maximum(-along, 0.0)
+        return off, along, over
+
+    def arc(self, along, seg):
+        """Arc length walked: the segments before ``seg`` and ``along`` it (clipped to the segment)."""
+        return self.before[seg] + np.clip(along, 0.0, self.len[seg])
+
+    def along(self, d, seg):
+        """Displacements ``d`` (N, 2) projected on the directions of segments ``seg``."""
+        return np.einsum("ij,ij->i", d, self.u[seg])
+
+    def point_at(self, walked):
+        """``(point, segment)`` at arc length ``walked`` from the start."""
+        seg = int(np.clip(np.searchsorted(np.cumsum(self.len), walked, side="right"), 0, self.segments - 1))
+        return self.a[seg] + self.u[seg] * (walked - self.before[seg]), seg
+
+
 def polyline_distance(points, polyline):
     """Distance of each point ``(..., 2)`` to a polyline ``(K, 2)`` (segments, not lines)."""
-    p = np.asarray(points, np.float64)[..., None, :]
-    a = polyline[:-1]
-    d = polyline[1:] - a
-    t = np.clip(np.sum((p - a) * d, axis=-1) / np.sum(d * d, axis=-1), 0.0, 1.0)
-    q = a + t[..., None] * d
-    return np.min(np.linalg.norm(p - q, axis=-1), axis=-1)
+    return Polyline(polyline).distance(points)
 
 
 def path_tightest_turn(points):
-    """Smallest turning radius of a polyline: at each inner vertex, the mean of its two
-    segments' lengths over the turn angle (``inf`` for a straight line)."""
-    pts = np.asarray(points, np.float64)
-    d = np.diff(pts, axis=0)
-    if len(d) < 2:
-        return float("inf")
-    ln = np.linalg.norm(d, axis=1)
-    ang = np.abs(wrap_angle(np.diff(np.arctan2(d[:, 1], d[:, 0]))))
-    turning = ang > 1e-9
-    if not turning.any():
-        return float("inf")
-    return float(np.min(0.5 * (ln[:-1] + ln[1:])[turning] / ang[turning]))
+    """Smallest turning radius of a polyline (see :meth:`Polyline.tightest_turn`)."""
+    return Polyline(points).tightest_turn()
 
 
 class PathTerm(Term):
@@ -51,21 +149,38 @@ class PathTerm(Term):
         self.index = spec.index
         self.actors = (spec.actor,)
         self.fixed = models[spec.actor].spec.fixed
-        pts = spec.points
-        self.a = pts[:-1]
-        d = np.diff(pts, axis=0)
-        self.len = np.linalg.norm(d, axis=1)
-        self.u = d / self.len[:, None]
-        self.perp = np.stack([-self.u[:, 1], self.u[:, 0]], 1)
-        self.ang = np.arctan2(self.u[:, 1], self.u[:, 0])
-        self.au = np.einsum("ij,ij->i", self.a, self.u)
-        self.after = np.concatenate([np.cumsum(self.len[::-1])[::-1][1:], [0.0]])  # length of later segments
-        self.total = float(self.len.sum())
-        self.end = self.len + self.au  # projection of each segment's end on its direction
+        self.line = Polyline(spec.points)
         # A sprite's direction of motion is a library constant: computed once, not per candidate.
         d = np.asarray(models[spec.actor].displacement, np.float64)
         self.heading = np.arctan2(d[:, 1], d[:, 0])
         self.moving = np.hypot(d[:, 0], d[:, 1]) > STILL
+
+    def step_costs(self, p, seg, sprites):
+        """One step of many states at once: eq. 8's distance and angle at ``p`` (the reach search's step).
+
+        Parameters
+        ----------
+        p : ndarray (N, 2)
+            Positions before the step's sprites move the actor.
+        seg : ndarray (N,) of int
+            Each state's segment so far.
+        sprites : ndarray (N,) of int
+            The sprite each state plays.
+
+        Returns
+        -------
+        seg : ndarray
+            The segments, moved on by the tracking rule (:meth:`Polyline.advance`).
+        cost : ndarray
+            Distance and angle costs of this step, weighted as in :meth:`frame_costs`.
+        arc : ndarray
+            Arc length walked.
+        """
+        line, s = self.line, self.spec
+        seg = line.advance(p, seg)
+        off, along, over = line.offsets(p, seg)
+        ang = np.where(self.moving[sprites], np.abs(wrap_angle(self.heading[sprites] - line.ang[seg])), 0.0)
+        return seg, s.distance_strength * (off * off + over * over) + s.angle_strength * ang, line.arc(along, seg)
 
     def reusable(self, a):
         # Tracking runs forwards: a changed start moves every later step's segment.
@@ -87,7 +202,7 @@ class PathTerm(Term):
             w0, w1 = self.spec.window
             lo = np.clip(w0 - batch.first, 0, batch.lengths)
             hi = np.clip(w1 - batch.first, 0, batch.lengths)
-        nseg = len(self.len)
+        nseg = len(self.line.len)
         t = np.arange(width)
         if self.spec.window is None:
             act = batch.mask
@@ -105,7 +220,7 @@ class PathTerm(Term):
             tau = lo.copy()
             rows = np.arange(c)
             inc = np.zeros((c, width + 1), np.int64)
-            ux, uy, end = self.u[:, 0], self.u[:, 1], self.end
+            ux, uy, end = self.line.u[:, 0], self.line.u[:, 1], self.line.end
             # ufunc reductions called directly: the ndarray methods' Python wrappers
             # cost as much as the work on these small arrays.
             any_, lo_, hi_ = np.logical_or.reduce, np.minimum.reduce, np.maximum.reduce
@@ -150,16 +265,16 @@ class PathTerm(Term):
             seg = np.cumsum(inc[:, :width], axis=1)
             seg += seg0
         f = np.where(batch.mask, batch.seqs, 0)
-        da = np.abs(wrap_angle(self.heading[f] - self.ang[seg]))
+        da = np.abs(wrap_angle(self.heading[f] - self.line.ang[seg]))
         # A still sprite has no direction of motion, so no angle cost.
         ang = np.where(act & self.moving[f], da, 0.0)
-        rx = px - self.a[:, 0][seg]
-        ry = py - self.a[:, 1][seg]
-        off = rx * self.perp[:, 0][seg] + ry * self.perp[:, 1][seg]
+        rx = px - self.line.a[:, 0][seg]
+        ry = py - self.line.a[:, 1][seg]
+        off = rx * self.line.perp[:, 0][seg] + ry * self.line.perp[:, 1][seg]
         # Distance to the segment, not its line: walking on along the line (past the
         # path's end, or backwards before its start) counts as leaving the path.
-        along = rx * self.u[:, 0][seg] + ry * self.u[:, 1][seg]
-        ln = self.len[seg]
+        along = rx * self.line.u[:, 0][seg] + ry * self.line.u[:, 1][seg]
+        ln = self.line.len[seg]
         over = np.maximum(along - ln, 0.0) + np.maximum(-along, 0.0)
         dist = np.where(act, off * off + over * over, 0.0)
         # Remaining at the window's last step (or where the actor holds, if it ends before).
@@ -167,8 +282,8 @@ class PathTerm(Term):
         rows = np.arange(c)
         sl = seg[rows, last]
         pl = p[rows, last]
-        pr = np.einsum("ij,ij->i", pl - self.a[sl], self.u[sl])
-        remaining = self.len[sl] - np.clip(pr, 0.0, self.len[sl]) + self.after[sl]
+        pr = np.einsum("ij,ij->i", pl - self.line.a[sl], self.line.u[sl])
+        remaining = self.line.len[sl] - np.clip(pr, 0.0, self.line.len[sl]) + self.line.after[sl]
         # A partial batch (beam search) is charged the path still left at its last
         # step: that is what tells a beam that standing still gets it nowhere.
         return ang, dist, seg, remaining
@@ -210,22 +325,21 @@ class PathTerm(Term):
             lo = int(np.clip(s.window[0] - b.first[0], 0, hi))
             hi = int(np.clip(s.window[1] - b.first[0], 0, hi))
         p = b.p[0, lo:hi]
-        d = polyline_distance(p, s.points) if len(p) else np.zeros(0)
+        d = self.line.distance(p) if len(p) else np.zeros(0)
         mean = float(d.mean()) if d.size else 0.0
         rem = float(remaining[0])
         m = world.models[self.actors[0]]
         motion = footage_motion(m)
-        tight = path_tightest_turn(s.points)
+        tight = self.line.tightest_turn()
         # Frames the window allows: to its end, or to the longest the actor may grow.
         allowed = m.spec.max_length if s.window is None else min(s.window[1] - s.window[0], m.spec.max_length)
-        need = self.total / motion["fast_speed"] if motion["fast_speed"] > 0 else float("inf")
+        need = self.line.total / motion["fast_speed"] if motion["fast_speed"] > 0 else float("inf")
         reasons = []
         if rem > s.tolerance:
-            walked = self.total - rem
-            seg = int(np.clip(np.searchsorted(np.cumsum(self.len), walked, side="right"), 0, len(self.len) - 1))
-            at = self.a[seg] + self.u[seg] * (walked - (self.total - self.after[seg] - self.len[seg]))
-            why = [f"path not fully walked ({rem:.3g} m of {self.total:.3g} m left, from {walked:.3g} m on, "
-                   f"near ({at[0]:.3g}, {at[1]:.3g}), segment {seg + 1} of {len(self.len)})"]
+            walked = self.line.total - rem
+            at, seg = self.line.point_at(walked)
+            why = [f"path not fully walked ({rem:.3g} m of {self.line.total:.3g} m left, from {walked:.3g} m on, "
+                   f"near ({at[0]:.3g}, {at[1]:.3g}), segment {seg + 1} of {len(self.line.len)})"]
             if tight < motion["tight_radius"]:
                 why.append(f"tightest turn in the footage: {motion['tight_radius']:.2g} m radius "
                            f"(the path turns at {tight:.2g} m)")
@@ -241,7 +355,7 @@ class PathTerm(Term):
         return {"cost": float(ca + cd + cr),
                 "terms": {"angle": float(ca), "distance": float(cd), "remaining": float(cr)},
                 "measures": {"mean_distance": mean, "max_distance": float(d.max()) if d.size else 0.0,
-                             "remaining": rem, "path_length": self.total, "path_tightest_turn": tight,
+                             "remaining": rem, "path_length": self.line.total, "path_tightest_turn": tight,
                              "footage_tightest_turn": motion["tight_radius"],
                              "footage_fastest_run": motion["fast_speed"], "needed_s": need},
                 "unmet": bool(reasons), "reason": "; ".join(reasons)}

@@ -46,6 +46,28 @@ class SmoothnessTerm(Term):
         n = len(cur)
         return None, cur[n - batch.shared:n - batch.shared + k]
 
+    def step_charges(self, src, nxt, since):
+        """The jump charges of one step ``src -> nxt`` for many states at once (the reach search's step).
+
+        The rule of :meth:`jump_costs`, taken one transition at a time: ``since``
+        counts each state's transitions since its last jump (at most ``K + 1``,
+        where ``K`` is :attr:`horizon`), so a jump's gap to the last one is
+        ``since + 1``.
+
+        Returns
+        -------
+        charge : ndarray
+            ``cascade`` times the closeness of a jump to the last one, plus
+            ``cascade`` for a moving sprite repeated.
+        since : ndarray
+            The counts after the step.
+        """
+        k = self.horizon
+        jump = self.succ[src] != nxt
+        near = np.clip((k - since) / k, 0.0, None)
+        extra = np.where(jump, near, 0.0) + ((nxt == src) & self.moving[src])
+        return self.cascade * extra, np.where(jump, 0, np.minimum(since + 1, k + 1))
+
     def jump_costs(self, batch, world=None):
         """Per step of ``batch``, the cost of its jumps being close to others and of moving repeats.
 

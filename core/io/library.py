@@ -38,7 +38,7 @@ from ..errors import VideoSpritesError
 from .atomic import atomic_write_json
 from .json_files import read_json
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "BACKGROUND_PNG", "ARRAYS", "Library", "load_library", "file_sha256", "save_tags",
+__all__ = ["FORMAT", "FORMAT_VERSION", "BACKGROUND_PNG", "ARRAYS", "Library", "load_library", "transitions_dir", "file_sha256", "save_tags",
            "predecessors"]
 
 FORMAT = "video-sprites-library"
@@ -70,6 +70,11 @@ def file_sha256(path, chunk=1 << 20):
             for block in iter(lambda: fh.read(chunk), b""):
                 h.update(block)
     return h.hexdigest()
+
+
+def transitions_dir(library_path):
+    """The folder of a library's transitions (``LIBRARY/transitions``)."""
+    return os.path.join(os.fspath(library_path), "transitions")
 
 
 class Library:
@@ -113,7 +118,7 @@ class Library:
 
     @property
     def transitions_dir(self):
-        return os.path.join(self.path, "transitions")
+        return transitions_dir(self.path)
 
     def __repr__(self):
         r = self.raster

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from ..errors import VideoSpritesError
 from .atomic import atomic_directory
 from .json_files import read_json
+from .library import transitions_dir
 
 __all__ = ["TRANSITIONS_FORMAT", "TRANSITIONS_VERSION", "save_transitions", "load_transitions",
            "has_transitions"]
@@ -55,7 +56,7 @@ def save_transitions(library_path, costs, info):
     costs.sort_indices()
     meta = dict(info)
     meta.update(format=TRANSITIONS_FORMAT, version=TRANSITIONS_VERSION, count=int(n), nnz=int(costs.nnz))
-    with atomic_directory(os.path.join(library_path, "transitions"), overwrite=True) as tmp:
+    with atomic_directory(transitions_dir(library_path), overwrite=True) as tmp:
         np.save(os.path.join(tmp, "cost_data.npy"), costs.data.astype(np.float32), allow_pickle=False)
         np.save(os.path.join(tmp, "cost_indices.npy"), costs.indices.astype(np.int32), allow_pickle=False)
         np.save(os.path.join(tmp, "cost_indptr.npy"), costs.indptr.astype(np.int64), allow_pickle=False)

@@ -23,7 +23,7 @@ cost.
 
 import numpy as np
 
-from ..costs.state import Batch, wrap_angle
+from ..costs.state import Batch
 from ..progress import check_cancel, report
 
 __all__ = ["reach_search", "path_term"]
@@ -80,13 +80,10 @@ def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=Fa
     spec, ps = m.spec, term.spec
     # Every actor has one; its jump charges are added step by step below.
     smooth = next(t for t in model.terms if t.kind == "smoothness" and t.actors == (a,))
-    horizon = smooth.horizon
     tol = float(ps.tolerance)  # the spec makes it positive (default 0.1 m)
     csr = m.graph.csr
     disp = m.displacement
-    heading, moving = term.heading, term.moving
-    nseg = len(term.len)
-    before = np.concatenate([[0.0], np.cumsum(term.len)[:-1]])
+    line = term.line
     if spec.start_sprite is not None:
         S = np.array([spec.start_sprite], np.int64)
     else:
@@ -94,7 +91,7 @@ def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=Fa
     P = np.tile(np.asarray(spec.position, np.float64), (len(S), 1))
     seg = np.zeros(len(S), np.int64)
     cost = np.zeros(len(S))
-    since = np.full(len(S), horizon + 1, np.int64)  # transitions since the last jump, capped
+    since = np.full(len(S), smooth.horizon + 1, np.int64)  # transitions since the last jump, capped
     steps = []                       # per step: (parent index, sprite) of the kept states
     reached = []                     # (step, state index, cost so far)
     # Step costs are never negative: a sequence that costs more than the cheapest
@@ -105,22 +102,11 @@ def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=Fa
         report(progress, n / spec.max_length,
                f"walking {spec.name!r}'s path: frame {n} of at most {spec.max_length}, "
                f"{len(reached)} walks at its end")
-        # The frame this state plays: its distance and angle at P, on its segment.
-        for _ in range(nseg):
-            along = np.einsum("ij,ij->i", P - term.a[seg], term.u[seg])
-            nxt = (along >= term.len[seg]) & (seg < nseg - 1)
-            if not nxt.any():
-                break
-            seg = seg + nxt
-        rel = P - term.a[seg]
-        along = np.einsum("ij,ij->i", rel, term.u[seg])
-        off = np.einsum("ij,ij->i", rel, term.perp[seg])
-        over = np.maximum(along - term.len[seg], 0.0) + np.maximum(-along, 0.0)
-        ang = np.where(moving[S], np.abs(wrap_angle(heading[S] - term.ang[seg])), 0.0)
-        cost = cost + ps.distance_strength * (off * off + over * over) + ps.angle_strength * ang
-        arc = before[seg] + np.clip(along, 0.0, term.len[seg])
+        # The frame this state plays: its distance and angle at P, on its segment (the path term's rule).
+        seg, step, arc = term.step_costs(P, seg, S)
+        cost = cost + step
         if n + 1 >= spec.min_length:
-            done = np.flatnonzero(arc >= term.total - tol)
+            done = np.flatnonzero(arc >= line.total - tol)
             done = done[np.argsort(cost[done], kind="stable")[:_FINALISTS]]
             if done.size:
                 reached.extend((n, int(k), float(cost[k])) for k in done)
@@ -136,13 +122,8 @@ def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=Fa
         e = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(csr.indptr[S], cnt)
         ns = csr.indices[e].astype(np.int64)
         # The smoothness term's own charge for jumps close to the last one and for moving repeats.
-        # A jump's gap to the last one is since + 1 transitions: see SmoothnessTerm.jump_costs.
-        src = S[par]
-        jump = smooth.succ[src] != ns
-        near = np.clip((horizon - since[par]) / horizon, 0.0, None)
-        extra = np.where(jump, near, 0.0) + ((ns == src) & smooth.moving[src])
-        nc = cost[par] + spec.smoothness * (csr.data[e] + smooth.cascade * extra)
-        nsince = np.where(jump, 0, np.minimum(since[par] + 1, horizon + 1))
+        charge, nsince = smooth.step_charges(S[par], ns, since[par])
+        nc = cost[par] + spec.smoothness * (csr.data[e] + charge)
         live = nc < bound
         if not live.any():
             break
@@ -150,7 +131,7 @@ def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=Fa
         np_ = (P + disp[S])[par]
         nseg_ = seg[par]
         # Binned where the step takes it: the arc on, along the segment walked.
-        narc = (arc + np.einsum("ij,ij->i", disp[S], term.u[seg]))[par]
+        narc = (arc + line.along(disp[S], seg))[par]
         # Merge: one state per (sprite, cell), the cheaper.
         q = np.floor(np_ / (_CELL * tol)).astype(np.int64)
         key = np.stack([ns, q[:, 0], q[:, 1]], 1)

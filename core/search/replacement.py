@@ -36,13 +36,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..costs.state import Batch
-from ..errors import Cancelled, VideoSpritesError
+from ..errors import Cancelled
 from ..progress import check_cancel, report
-from .beam import beam_search, extend_beams, patience_for
-from .shortest_paths import PathSets
+from .beam import beam_search, patience_for
+from .moves import candidates, grow_search, part_batch, pick_move, piece_length, siblings, stack_pieces
 
-__all__ = ["ApproxPaths", "OptimizeResult", "optimize", "random_sequence", "assemble_rows", "fit_lengths",
-           "candidates", "part_batch", "formation_stages", "grow_search"]
+__all__ = ["OptimizeResult", "Replacement", "optimize", "formation_stages", "copy_followers"]
 
 
 @dataclass
@@ -75,189 +74,6 @@ class OptimizeResult:
     elapsed: float = 0.0
 
 
-class ApproxPaths:
-    """``F``/``B``/``S*`` under the approximating cost of each actor and move.
-
-    Parameters
-    ----------
-    model : core.costs.model.CostModel
-    plain : dict of int to PathSets
-        Path sets under the plain smoothness cost, per library index (from
-        :func:`core.search.shortest_paths.load_or_compute_paths`).
-    n_nearest : int
-        ``N`` for the lazily built variants.
-    seed : int
-    """
-
-    def __init__(self, model, plain, n_nearest, seed=0):
-        self.model = model
-        self.plain = plain
-        self.n_nearest = int(n_nearest)
-        self.seed = seed
-        self._variants = {}
-        self._frame_terms = [model.frame_terms(a) for a in range(model.n_actors)]
-        self._speed = [[t for t in model.terms_of[a] if t.kind == "speed" and t.actors[0] == a]
-                       for a in range(model.n_actors)]
-        self._next = {}
-
-    def for_frames(self, a, frames):
-        """The path sets for a move of actor ``a`` that replaces the steps at output ``frames``."""
-        terms = list(self._speed[a])
-        for t in self._frame_terms[a]:
-            w0, w1 = t.window
-            if np.mean((frames >= w0) & (frames < w1)) > 0.5:
-                terms.append(t)
-        lib = self.model.models[a].spec.library
-        if not terms:
-            return self.plain[lib]
-        key = (lib, tuple(id(t) for t in terms))
-        ps = self._variants.get(key)
-        if ps is None:
-            pen = sum(t.node_penalty(self.model.models[a]) for t in terms)
-            graph = self.model.models[a].graph.with_node_penalty(pen)
-            ps = PathSets(graph, self.n_nearest, seed=self.seed)
-            self._variants[key] = ps
-        return ps
-
-    def continuation(self, a):
-        """Per sprite, the cheapest next and previous sprite (natural ones first), ``-1`` if none."""
-        lib = self.model.models[a].spec.library
-        if lib not in self._next:
-            m = self.model.models[a]
-            self._next[lib] = (_cheapest(m.graph.csr, np.asarray(m.library.successor)),
-                               _cheapest(m.graph.csr.T.tocsr(), _inverse(np.asarray(m.library.successor))))
-        return self._next[lib]
-
-
-def _inverse(succ):
-    pred = np.full(len(succ), -1, np.int64)
-    has = succ >= 0
-    pred[succ[has]] = np.nonzero(has)[0]
-    return pred
-
-
-def _cheapest(csr, natural):
-    """Natural neighbour if any, else the cheapest edge of each row, else -1."""
-    m = csr.shape[0]
-    out = np.asarray(natural, np.int64).copy()
-    rows = np.repeat(np.arange(m), np.diff(csr.indptr))
-    if len(rows):
-        order = np.lexsort((csr.data, rows))
-        first = np.ones(len(order), bool)
-        first[1:] = rows[order][1:] != rows[order][:-1]
-        best = np.full(m, -1, np.int64)
-        best[rows[order][first]] = csr.indices[order][first]
-        out = np.where(out >= 0, out, best)
-    return out
-
-
-def assemble_rows(pieces):
-    """Concatenate padded pieces row by row.
-
-    Parameters
-    ----------
-    pieces : list of (ndarray (C, D) or (D,), ndarray (C,) or int)
-        Sprite arrays and their lengths; a 1-D array is shared by all rows, whole.
-
-    Returns
-    -------
-    seqs : ndarray (C, L) int64, padded with -1
-    lengths : ndarray (C,) int64
-    """
-    c = max(np.shape(ln)[0] if np.ndim(ln) else 1 for _, ln in pieces)
-    lens = [np.broadcast_to(np.asarray(ln, np.int64), (c,)) for _, ln in pieces]
-    total = np.sum(lens, axis=0)
-    out = np.full((c, max(int(total.max()), 1)), -1, np.int64)
-    offset = np.zeros(c, np.int64)
-    ridx = np.arange(c)[:, None]
-    for (arr, _), ln in zip(pieces, lens):
-        arr = np.asarray(arr, np.int64)
-        if arr.ndim == 1:
-            # A piece shared by all rows has one length: no per-row mask needed.
-            if len(arr):
-                out[ridx, offset[:, None] + np.arange(len(arr))[None, :]] = arr[None, :]
-        elif arr.shape[1]:
-            rows, cols = np.nonzero(np.arange(arr.shape[1])[None, :] < ln[:, None])
-            out[rows, offset[rows] + cols] = arr[rows, cols]
-        offset += ln
-    return out, total
-
-
-def fit_lengths(seqs, lengths, lo, hi, fixed, nxt, prv):
-    """Cut or extend rows to lengths in ``[lo, hi]`` at the free end.
-
-    Extension follows ``nxt`` (fixed start) or ``prv`` (fixed end); rows that hit
-    a dead end come back with length 0.
-    """
-    seqs = np.asarray(seqs, np.int64)
-    lengths = np.asarray(lengths, np.int64)
-    c = len(lengths)
-    target = np.clip(lengths, lo, hi)
-    out = np.full((c, int(max(target.max(), 1))), -1, np.int64)
-    if fixed == "start":
-        keep = np.minimum(lengths, target)
-        cols = np.arange(out.shape[1])
-        src = np.take_along_axis(seqs, np.minimum(cols[None, :], seqs.shape[1] - 1).repeat(c, 0), axis=1)
-        out = np.where(cols[None, :] < keep[:, None], src, -1)
-        more = int((target - keep).max())
-        if more <= 0:
-            return out, target
-        # Each row's extension follows nxt from its last sprite; -1 (a dead end) stays -1.
-        step = np.append(np.asarray(nxt, np.int64), -1)
-        cur = out[np.arange(c), np.maximum(keep - 1, 0)]
-        ext = np.empty((c, more), np.int64)
-        for j in range(more):
-            cur = step[cur]
-            ext[:, j] = cur
-        at = cols[None, :] - keep[:, None]
-        grow = (at >= 0) & (cols[None, :] < target[:, None])
-        vals = np.take_along_axis(ext, np.clip(at, 0, more - 1), axis=1)
-        out = np.where(grow, vals, out)
-        ok = ~(grow & (vals < 0)).any(axis=1)
-        return out, np.where(ok, target, 0)
-    # Fixed end: work on reversed rows so that the free end is the row's end.
-    rev = _reverse_rows(seqs, lengths)
-    r, n = fit_lengths(rev, lengths, lo, hi, "start", prv, nxt)
-    return _reverse_rows(r, n), n
-
-
-def _reverse_rows(seqs, lengths):
-    cols = np.arange(seqs.shape[1])[None, :]
-    idx = np.clip(lengths[:, None] - 1 - cols, 0, None)
-    return np.where(cols < lengths[:, None], np.take_along_axis(seqs, idx, axis=1), -1)
-
-
-def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
-    """A random walk through the transition graph: natural successors with
-    probability ``stay``, otherwise a random transition."""
-    spec = model_actor.spec
-    csr = model_actor.graph.csr
-    succ = np.asarray(model_actor.library.successor)
-    if spec.end_sprite is not None:
-        csr = csr.T.tocsr()
-        succ = _inverse(succ)
-    m = model_actor.count
-    start = spec.start_sprite if spec.start_sprite is not None else spec.end_sprite
-    for _attempt in range(50):
-        cur = int(start) if start is not None else int(rng.integers(m))
-        seq = [cur]
-        while len(seq) < length:
-            s = int(succ[cur])
-            lo, hi = csr.indptr[cur], csr.indptr[cur + 1]
-            if s >= 0 and (rng.random() < stay or hi == lo):
-                cur = s
-            elif hi > lo:
-                cur = int(csr.indices[rng.integers(lo, hi)])
-            else:
-                break
-            seq.append(cur)
-        if len(seq) == length:
-            seq = np.asarray(seq, np.int64)
-            return seq[::-1].copy() if spec.end_sprite is not None else seq
-    raise VideoSpritesError(f"actor {spec.name!r}: no sequence of {length} frames exists in its library "
-                            "(too few transitions)")
-
-
 # Every this many failed tries in a row add a sibling to a middle move (at most _SIBLINGS moves in all).
 _SIBLING_AFTER = 10
 _SIBLINGS = 16
@@ -271,186 +87,6 @@ _GROW_SHARE = 0.2
 _SEARCH_SHARE = 0.02
 _SEARCH_SECONDS = 2.0
 _SEARCH_WIDTH = 16
-
-_HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)
-
-
-def _gap(rng, n):
-    # Log-uniform: mostly short pieces, sometimes long ones.
-    return int(np.exp(rng.uniform(0.0, np.log(max(n, 2)))))
-
-
-def _move(rng, n, allow_start, allow_end, free="end"):
-    """Pick a move kind and the steps ``k <= l``."""
-    kinds = ["middle"] + (["start"] if allow_start else []) + (["end"] if allow_end else [])
-    # Replacing the free end is cheap to score and often pays; the pinned end moves the whole actor.
-    weight = {"middle": 0.6, "start": 0.3 if free == "start" else 0.1, "end": 0.3 if free == "end" else 0.1}
-    probs = np.array([weight[k] for k in kinds])
-    kind = kinds[rng.choice(len(kinds), p=probs / probs.sum())]
-    gap = _gap(rng, n)
-    if kind == "middle":
-        k = int(rng.integers(0, max(n - 1, 1)))
-        l = min(k + max(gap, 1), n - 1)
-        return kind, k, l
-    if kind == "start":
-        return kind, 0, int(min(gap, n - 1))
-    return kind, int(max(n - 1 - gap, 0)), n - 1
-
-
-def candidates(model, paths, a, seq, kind, k, l, drop_head=False, grow=0):
-    """Candidate sequences of actor ``a`` for one move, or ``None``.
-
-    Returns ``(rows, lengths, head)``: padded rows, their lengths and the
-    number of leading steps of ``seq`` left out of them. ``head`` is 0 unless
-    ``drop_head`` is set and the move keeps the start of a fixed-start actor
-    (a middle or end move, ``k > 0``): the rows then hold steps ``k`` on, which
-    is all that :func:`part_batch` scores. With ``grow`` every row is at
-    least ``len(seq) + grow`` steps long (within ``max_length``), extended at
-    the free end by the cheapest continuation (natural runs first).
-    """
-    m = model.models[a]
-    n = len(seq)
-    frames = np.arange(k, l + 1)
-    if m.spec.fixed == "start":
-        frames = frames + m.spec.anchor_frame
-    else:
-        frames = frames + m.spec.anchor_frame - n + 1
-    ps = paths.for_frames(a, frames)
-    head = k if drop_head and m.spec.fixed == "start" and kind != "start" and k > 0 else 0
-    lead = [(seq[:k], k)] if k > head else []
-    if kind == "middle":
-        ft, _ = ps.forward(seq[k])
-        bt, _ = ps.backward(seq[l])
-        fv, bv = np.nonzero(ft >= 0)[0], np.nonzero(bt >= 0)[0]
-        _, fi, bi = np.intersect1d(ft[fv], bt[bv], assume_unique=True, return_indices=True)
-        if fi.size == 0:
-            return None
-        fp, fl = ps.forward_paths(seq[k], fv[fi])
-        bp, bl = ps.backward_paths(seq[l], bv[bi])
-        pieces = lead + [(fp, fl), (bp[:, 1:], bl - 1), (seq[l + 1:], n - l - 1)]
-    elif kind == "start":
-        bt, _ = ps.backward(seq[l])
-        bv = np.nonzero(bt >= 0)[0]
-        bp, bl = ps.backward_paths(seq[l], bv)
-        pieces = [(bp, bl), (seq[l + 1:], n - l - 1)]
-    else:
-        ft, _ = ps.forward(seq[k])
-        fv = np.nonzero(ft >= 0)[0]
-        fp, fl = ps.forward_paths(seq[k], fv)
-        pieces = lead + [(fp, fl)]
-    seqs, lengths = assemble_rows(pieces)
-    return _finish(model, paths, a, seqs, lengths, head, min(n + grow, m.spec.max_length) if grow else None)
-
-
-def grow_search(model, a, seq, k, steps, width=8, deadline=None, cancel=None):
-    """A short beam search on from step ``k`` of a fixed-start actor, under the real cost.
-
-    Replaces ``s_k+1..s_n`` by ``steps`` sprites found by extending ``width``
-    partial sequences by every transition out of their last sprite and
-    keeping the cheapest (one per last sprite), each scored on the real cost
-    of the steps played so far plus what is left of its paths: a search along
-    the remaining path, which the context-free ``S*`` paths cannot do when the
-    footage only follows the path with frequent turns.
-
-    Returns ``(rows, lengths, head)`` as :func:`candidates` with ``drop_head``
-    (rows hold steps ``k`` on; ``head == k``), or ``None``, also when it
-    reaches ``deadline`` (a ``time.monotonic()`` value) first: the solve's
-    time limit holds. ``cancel`` is checked at every step.
-    """
-    m = model.models[a]
-    if m.spec.fixed != "start" or k < 1:
-        return None
-    steps = int(min(steps, m.spec.max_length - k - 1))
-    if steps < 1:
-        return None
-    cur = model.world.batches[a]
-    csr = m.graph.csr
-    beams = np.array([[seq[k]]], np.int64)
-    alive = np.diff(csr.indptr)
-    for _ in range(steps):
-        check_cancel(cancel)
-        if deadline is not None and time.monotonic() >= deadline:
-            return None
-        cand = extend_beams(csr, beams, True)
-        if len(cand) == 0:
-            return None
-        b = Batch(m, cand, np.full(len(cand), cand.shape[1], np.int64), anchor=cur.p[0, k],
-                  anchor_frame=cur.frames[0, k], shared=k, prev_sprite=int(seq[k - 1]))
-        b.partial = True
-        order = np.argsort(model.actor_costs(a, b), kind="stable")
-        ends = cand[order, -1]
-        _, first = np.unique(ends, return_index=True)
-        uniq = np.zeros(len(order), bool)
-        uniq[first] = True
-        keep = order[uniq & (alive[ends] > 0)][:width]
-        if keep.size == 0:
-            return None
-        beams = cand[keep]
-    lengths = np.full(len(beams), beams.shape[1], np.int64)
-    if k + beams.shape[1] < m.spec.min_length:
-        return None
-    return beams, lengths, k
-
-
-def _finish(model, paths, a, seqs, lengths, head, at_least=None):
-    """Fit candidate rows to the actor's lengths and drop repeated rows: ``(rows, lengths, head)`` or ``None``.
-
-    ``at_least`` raises the shortest length (a growing move).
-    """
-    m = model.models[a]
-    lo, hi = m.spec.min_length - head, m.spec.max_length - head
-    if at_least is not None:
-        lo = max(lo, min(int(at_least), m.spec.max_length) - head)
-    if lengths.min() < lo or lengths.max() > hi:
-        nxt, prv = paths.continuation(a)
-        seqs, lengths = fit_lengths(seqs, lengths, lo, hi, m.spec.fixed, nxt, prv)
-        ok = lengths > 0
-        if not ok.any():
-            return None
-        seqs, lengths = seqs[ok], lengths[ok]
-    seqs, lengths = _unique_rows(seqs, lengths)
-    return seqs, lengths, head
-
-
-def _unique_rows(seqs, lengths):
-    # Many t give the same sequence (every t on S*(s_k -> s_l) does): score each once.
-    if seqs.shape[1] <= len(_HASH):
-        key = np.where(seqs >= 0, seqs + 1, 0) @ _HASH[:seqs.shape[1]] + lengths * 1000003
-        _, first = np.unique(key, return_index=True)
-        first.sort()
-        seqs, lengths = seqs[first], lengths[first]
-    return seqs, lengths
-
-
-def part_batch(model, a, seq, kind, k, l, full, lengths, head=0):
-    """The changed parts of candidate rows as a :class:`Batch`, or ``None`` when nothing is shared.
-
-    With a fixed start, middle and end moves keep the head ``s_1..s_{k-1}``;
-    with a fixed end, middle and start moves keep the tail ``s_l..s_n``.
-    ``full`` and ``lengths`` are :func:`candidates`' rows, without the first
-    ``head`` steps when it left them out.
-    """
-    m = model.models[a]
-    cur = model.world.batches[a]
-    n = len(seq)
-    if m.spec.fixed == "start":
-        if kind == "start" or k == 0:
-            return None
-        part, plen = (full, lengths) if head else (full[:, k:], lengths - k)
-        return Batch(m, part, plen, anchor=cur.p[0, k], anchor_frame=cur.frames[0, k], shared=k,
-                     prev_sprite=int(seq[k - 1]))
-    if kind == "end" or l == 0:
-        return None
-    s = n - l
-    head = lengths - s
-    if head.min() < 1:
-        return None
-    width = int(head.max())
-    rows = full[:, :width]
-    last = rows[np.arange(len(rows)), head - 1]
-    anchor = cur.p[0, l] - m.displacement[last]
-    return Batch(m, np.where(np.arange(width)[None, :] < head[:, None], rows, -1), head, anchor=anchor,
-                 anchor_frame=cur.frames[0, l] - 1, shared=s, next_sprite=int(seq[l]))
 
 
 def formation_stages(model):
@@ -520,19 +156,15 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     OptimizeResult
     """
     rng = np.random.default_rng(seed)
-    t0 = time.monotonic()
     n_act = model.n_actors
     seqs = [np.asarray(s, np.int64).copy() for s in initial]
     for a, s in enumerate(seqs):
         model.set_sequence(a, s)
-    total = model.total()
-    history = [(0.0, 0, total)]
-    coupled = [np.array([b for b in range(n_act) if b != a and _coupled(model, a, b)], np.int64)
-               for a in range(n_act)]
-    copies = copy_followers(model)
     groups = [np.asarray(g, np.int64) for g in (stages or [])]
     groups = groups + [np.arange(n_act)] if len(groups) > 1 else [np.arange(n_act)]
-    state = {"it": 0, "accepted": 0, "last_report": 0.0, "frac": 0.0, "stage": 0, "stages": len(groups)}
+    climb = Replacement(model, paths, seqs, rng, patience, max_iterations, turn, progress, cancel, on_improvement)
+    climb.stages = len(groups)
+    t0 = climb.t0
     stopped = "patience"
     try:
         for si, group in enumerate(groups):
@@ -541,7 +173,7 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
             for g in groups[:si + 1]:
                 later[g] = False
             model.active[:] = ~later
-            state["stage"] = si
+            climb.stage = si
             limit = time_limit
             if time_limit is not None and not joint:
                 # An earlier stage gets its share of the time left, not all of it: the
@@ -551,8 +183,7 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
             if 0 < si < len(groups) - 1 and stage_width:
                 _restart_stage(model, seqs, group, stage_width, seed, cancel,
                                None if limit is None else t0 + limit)
-            stopped = _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience,
-                             max_iterations, limit, turn, progress, cancel, on_improvement, copies)
+            stopped = climb.climb(group, joint, limit)
             if stopped == "time" and not joint and time.monotonic() - t0 < time_limit:
                 continue  # the stage's share is spent, not the run's
             if stopped != "patience":
@@ -560,18 +191,232 @@ def optimize(model, paths, initial, patience=3000, max_iterations=None, time_lim
     except Cancelled as err:
         # Cancels come only between changes, so seqs and the model agree: a caller
         # that keeps the best so far (core.search.solve's keep_best_on_cancel) can use them.
+        err.partial = climb.result("cancelled")
+        raise
+    result = climb.result(stopped)
+    report(progress, 1.0, f"done: {result.iterations} tries, cost {result.total:.4g}")
+    return result
+
+
+class Replacement:
+    """Hill climbing by repeated subsequence replacement (Section 4.2), one try at a time.
+
+    Holds what a run needs between tries: every actor's sequence and current
+    cost, its failed tries in a row, the tries made and changes kept, and the
+    cost history. :meth:`climb` runs one stage (a group of actors in turns of
+    ``turn`` tries until each has failed ``patience`` tries in a row);
+    :meth:`step` is one try of one actor.
+
+    Parameters
+    ----------
+    model : core.costs.model.CostModel
+        Holding ``seqs``.
+    paths : ApproxPaths
+    seqs : list of ndarray
+        Current sequence per actor, changed in place.
+    rng : numpy.random.Generator
+    patience, max_iterations, turn, progress, cancel, on_improvement
+        As for :func:`optimize`.
+    """
+
+    def __init__(self, model, paths, seqs, rng, patience=3000, max_iterations=None, turn=100, progress=None,
+                 cancel=None, on_improvement=None):
+        self.model, self.paths, self.seqs, self.rng = model, paths, seqs, rng
+        self.patience, self.max_iterations, self.turn = patience, max_iterations, turn
+        self.progress, self.cancel, self.on_improvement = progress, cancel, on_improvement
+        self.t0 = time.monotonic()
+        n_act = model.n_actors
+        self.coupled = [np.array([b for b in range(n_act) if b != a and _coupled(model, a, b)], np.int64)
+                        for a in range(n_act)]
+        self.copies = copy_followers(model)
+        self.history = [(0.0, 0, model.total())]
+        self.iterations = self.accepted = 0
+        self.stage, self.stages = 0, 1
+        self._last_report = self._frac = 0.0
+        # the stage being climbed (see climb)
+        self.group, self.joint, self.time_limit = np.arange(n_act), True, None
+        self.current = np.zeros(n_act)
+        self.fails = np.zeros(n_act, np.int64)
+        self.stale = np.zeros(n_act, bool)
+        self.total = None
+
+    def result(self, stopped):
+        """The :class:`OptimizeResult` of the run so far, every actor counted again."""
+        model = self.model
         model.active[:] = True
         total = model.total()
-        history.append((time.monotonic() - t0, state["it"], total))
-        err.partial = OptimizeResult(list(seqs), total, history, state["it"], state["accepted"], "cancelled",
-                                     time.monotonic() - t0)
-        raise
-    model.active[:] = True
-    total = model.total()
-    it = state["it"]
-    history.append((time.monotonic() - t0, it, total))
-    report(progress, 1.0, f"done: {it} tries, cost {total:.4g}")
-    return OptimizeResult(seqs, total, history, it, state["accepted"], stopped, time.monotonic() - t0)
+        elapsed = time.monotonic() - self.t0
+        self.history.append((elapsed, self.iterations, total))
+        return OptimizeResult(list(self.seqs), total, self.history, self.iterations, self.accepted, stopped, elapsed)
+
+    def climb(self, group, joint, time_limit=None):
+        """Hill-climb the actors of ``group`` in turns until each fails ``patience`` tries in a row.
+
+        Returns why it stopped: ``"patience"``, ``"time"`` or ``"iterations"``.
+        """
+        model, patience = self.model, self.patience
+        self.group, self.joint, self.time_limit = group, joint, time_limit
+        n_act = model.n_actors
+        self.current = np.zeros(n_act)
+        for a in group:
+            self.current[a] = model.actor_cost(a)
+        # Outside the joint stage an actor's score leaves out the held-out actors, so
+        # its change does not tell the total's: that is recomputed instead.
+        self.total = model.total() if joint else None
+        self.fails = np.full(n_act, patience, np.int64)
+        self.fails[group] = 0
+        self.stale = np.zeros(n_act, bool)
+        a = int(group[0])
+        while True:
+            active = np.nonzero(self.fails < patience)[0]
+            if active.size == 0:
+                return "patience"
+            a = int(active[np.searchsorted(active, a) % active.size])
+            if self.stale[a]:
+                self.current[a] = model.actor_cost(a)
+                self.stale[a] = False
+            self._try_leader_copies(a)
+            reuse = model.reusable(a)
+            for _ in range(self.turn):
+                stopped = self.step(a, reuse)
+                if stopped == "converged":
+                    break
+                if stopped:
+                    return stopped
+            a += 1
+
+    def _better(self, a, cost):
+        return cost < self.current[a] - 1e-9 * max(1.0, abs(self.current[a]))
+
+    def _accept(self, a, new, recount=False):
+        """Keep ``new`` as actor ``a``'s sequence; ``recount`` counts the total again instead of by a's change."""
+        model = self.model
+        self.seqs[a] = new
+        model.set_sequence(a, new)
+        # Coupled actors' costs change too; the total moves by a's change.
+        fresh = model.actor_cost(a)
+        if self.joint:
+            self.total = model.total() if recount else self.total + fresh - self.current[a]
+            shown = self.total
+        else:
+            shown = model.total()
+        self.current[a] = fresh
+        self.stale[self.coupled[a]] = True
+        self.accepted += 1
+        self.history.append((time.monotonic() - self.t0, self.iterations, float(shown)))
+        if self.on_improvement is not None:
+            self.on_improvement(a, new, float(shown))
+
+    def _try_leader_copies(self, a):
+        """A follower that may copy its leaders tries their current sequences first."""
+        model, copies = self.model, self.copies
+        if not (copies and a in copies and all(model.active[t.leader] for t in copies[a])):
+            return
+        m = model.models[a]
+        for cand in _leader_copies(model, self.seqs, copies[a]):
+            if len(cand) == len(self.seqs[a]) and np.array_equal(cand, self.seqs[a]):
+                continue
+            self.iterations += 1
+            cost = float(model.actor_costs(a, Batch(m, cand[None, :], np.array([len(cand)])))[0])
+            if self._better(a, cost):
+                self._accept(a, cand, recount=True)
+                self.fails[a] = 0
+
+    def _pick(self, a, m, n, reuse):
+        """``(kind, k, l, grow, search, starts, ends)``: the move of this try, with its siblings."""
+        rng, fails = self.rng, self.fails
+        allow_start, allow_end = m.spec.start_sprite is None, m.spec.end_sprite is None
+        free = "end" if m.spec.fixed == "start" else "start"
+        kind, k, l = pick_move(rng, n, allow_start, allow_end, free)
+        grow = 0
+        search = False
+        if n < m.spec.max_length and fails[a] >= _GROW_AFTER and (allow_end if free == "end" else allow_start):
+            # Replace a piece of the free end and grow: by the cheapest continuation (natural
+            # runs), or, for a fixed start, by a search under the real cost (grow_search).
+            r = rng.random()
+            search = free == "end" and reuse and r < _SEARCH_SHARE
+            if search or r < _GROW_SHARE:
+                gap = min(piece_length(rng, n), n - 1)
+                grow = max(1, min(piece_length(rng, n), m.spec.max_length - n))
+                if search:
+                    most = max(1, int(round(_SEARCH_SECONDS * m.fps)))
+                    gap, grow = min(gap, most), min(grow, most)
+                kind, k, l = (free, n - 1 - gap, n - 1) if free == "end" else (free, 0, gap)
+                search = search and k > 0
+        starts, ends = [k], [l]
+        shared = k > 0 if m.spec.fixed == "start" else l > 0
+        if kind == "middle" and reuse and shared and not grow:
+            # Near a local minimum nearly every try fails, and scoring a batch costs
+            # little more than its first row: after a run of failures, middle pieces
+            # of more lengths are scored together, from the same k (one shared head,
+            # fixed start) or to the same l (one shared tail, fixed end).
+            more = min(int(fails[a]) // _SIBLING_AFTER, _SIBLINGS - 1)
+            if self.max_iterations is not None:
+                more = min(more, self.max_iterations - self.iterations - 1)
+            if m.spec.fixed == "start":
+                ends = list(dict.fromkeys(ends + [min(k + max(piece_length(rng, n), 1), n - 1) for _ in range(more)]))
+            else:
+                starts = list(dict.fromkeys(starts + [max(l - max(piece_length(rng, n), 1), 0) for _ in range(more)]))
+        return kind, k, l, grow, search, starts, ends
+
+    def step(self, a, reuse=None):
+        """One try of actor ``a``: a move, its candidates scored together, the best kept if cheaper.
+
+        Returns None, ``"converged"`` (``a`` has now failed ``patience`` tries in a row), ``"time"``
+        or ``"iterations"`` (the run's limits).
+        """
+        model, paths = self.model, self.paths
+        m = model.models[a]
+        reuse = model.reusable(a) if reuse is None else reuse
+        check_cancel(self.cancel)
+        elapsed = time.monotonic() - self.t0
+        if self.time_limit is not None and elapsed >= self.time_limit:
+            return "time"
+        if self.max_iterations is not None and self.iterations >= self.max_iterations:
+            return "iterations"
+        seq = self.seqs[a]
+        n = len(seq)
+        kind, k, l, grow, search, starts, ends = self._pick(a, m, n, reuse)
+        tries = len(starts) + len(ends) - 1
+        self.iterations += tries
+        if search:
+            cand = grow_search(model, a, seq, k, n - 1 - k + grow, _SEARCH_WIDTH,
+                               None if self.time_limit is None else self.t0 + self.time_limit, self.cancel)
+        elif len(ends) > 1:
+            cand = siblings(model, paths, a, seq, k, ends)
+        elif len(starts) > 1:
+            cand = stack_pieces([candidates(model, paths, a, seq, "middle", s, l) for s in starts], 0)
+        else:
+            cand = candidates(model, paths, a, seq, kind, k, l, drop_head=reuse, grow=grow)
+        improved = False
+        if cand is not None:
+            full, lengths, head = cand
+            batch = part_batch(model, a, seq, kind, k, l, full, lengths, head) if reuse else None
+            if batch is None:
+                batch = Batch(m, full, lengths)
+            costs = model.actor_costs(a, batch)
+            best = int(np.argmin(costs))
+            if self._better(a, costs[best]):
+                self._accept(a, np.concatenate([seq[:head], full[best, :lengths[best]]]))
+                improved = True
+        self.fails[a] = 0 if improved else self.fails[a] + tries
+        if self.fails[a] >= self.patience:
+            return "converged"
+        self._report(elapsed)
+        return None
+
+    def _report(self, elapsed):
+        if self.progress is None or elapsed - self._last_report <= 0.25:
+            return
+        self._last_report = elapsed
+        # Stages share the bar; the clock and the budget are the whole run's.
+        done = self.stage + float(np.mean(np.minimum(self.fails[self.group], self.patience))) / self.patience
+        # An improvement resets the failed tries, but the bar never goes back.
+        frac = max(done / self.stages, elapsed / self.time_limit if self.time_limit else 0.0,
+                   self.iterations / self.max_iterations if self.max_iterations else 0.0, self._frac)
+        self._frac = frac
+        shown = self.total if self.joint else self.history[-1][2]
+        report(self.progress, frac, f"iteration {self.iterations}, cost {shown:.4g}")
 
 
 def copy_followers(model):
@@ -613,207 +458,6 @@ def _restart_stage(model, seqs, group, width, seed, cancel, deadline):
         if seq is not None and cost < model.actor_cost(a):
             seqs[a] = seq
             model.set_sequence(a, seq)
-
-
-def _climb(model, paths, seqs, group, joint, coupled, rng, t0, state, history, patience, max_iterations,
-           time_limit, turn, progress, cancel, on_improvement, copies=None):
-    """Hill-climb the actors of ``group`` in turns until each fails ``patience`` tries in a row.
-
-    Returns why it stopped: ``"patience"``, ``"time"`` or ``"iterations"``.
-    """
-    n_act = model.n_actors
-    current = np.zeros(n_act)
-    for a in group:
-        current[a] = model.actor_cost(a)
-    # Outside the joint stage an actor's score leaves out the held-out actors, so
-    # its change does not tell the total's: that is recomputed instead.
-    total = model.total() if joint else None
-    fails = np.full(n_act, patience, np.int64)
-    fails[group] = 0
-    stale = np.zeros(n_act, bool)
-    a = int(group[0])
-    while True:
-        active = np.nonzero(fails < patience)[0]
-        if active.size == 0:
-            return "patience"
-        a = int(active[np.searchsorted(active, a) % active.size])
-        m = model.models[a]
-        allow_start = m.spec.start_sprite is None
-        allow_end = m.spec.end_sprite is None
-        if stale[a]:
-            current[a] = model.actor_cost(a)
-            stale[a] = False
-        if copies and a in copies and all(model.active[t.leader] for t in copies[a]):
-            for cand in _leader_copies(model, seqs, copies[a]):
-                if len(cand) == len(seqs[a]) and np.array_equal(cand, seqs[a]):
-                    continue
-                state["it"] += 1
-                cost = float(model.actor_costs(a, Batch(m, cand[None, :], np.array([len(cand)])))[0])
-                if cost < current[a] - 1e-9 * max(1.0, abs(current[a])):
-                    seqs[a] = cand
-                    model.set_sequence(a, cand)
-                    current[a] = model.actor_cost(a)
-                    stale[coupled[a]] = True
-                    total = model.total() if joint else None
-                    state["accepted"] += 1
-                    shown = total if joint else model.total()
-                    history.append((time.monotonic() - t0, state["it"], float(shown)))
-                    if on_improvement is not None:
-                        on_improvement(a, cand, float(shown))
-                    fails[a] = 0
-        reuse = model.reusable(a)
-        free = "end" if m.spec.fixed == "start" else "start"
-        for _ in range(turn):
-            check_cancel(cancel)
-            elapsed = time.monotonic() - t0
-            if time_limit is not None and elapsed >= time_limit:
-                return "time"
-            if max_iterations is not None and state["it"] >= max_iterations:
-                return "iterations"
-            seq = seqs[a]
-            n = len(seq)
-            kind, k, l = _move(rng, n, allow_start, allow_end, free)
-            grow = 0
-            search = False
-            if n < m.spec.max_length and fails[a] >= _GROW_AFTER and (allow_end if free == "end" else allow_start):
-                # Replace a piece of the free end and grow: by the cheapest continuation (natural
-                # runs), or, for a fixed start, by a search under the real cost (grow_search).
-                r = rng.random()
-                search = free == "end" and reuse and r < _SEARCH_SHARE
-                if search or r < _GROW_SHARE:
-                    gap = min(_gap(rng, n), n - 1)
-                    grow = max(1, min(_gap(rng, n), m.spec.max_length - n))
-                    if search:
-                        most = max(1, int(round(_SEARCH_SECONDS * m.fps)))
-                        gap, grow = min(gap, most), min(grow, most)
-                    kind, k, l = (free, n - 1 - gap, n - 1) if free == "end" else (free, 0, gap)
-                    search = search and k > 0
-            starts, ends = [k], [l]
-            shared = k > 0 if m.spec.fixed == "start" else l > 0
-            if kind == "middle" and reuse and shared and not grow:
-                # Near a local minimum nearly every try fails, and scoring a batch costs
-                # little more than its first row: after a run of failures, middle pieces
-                # of more lengths are scored together, from the same k (one shared head,
-                # fixed start) or to the same l (one shared tail, fixed end).
-                more = min(int(fails[a]) // _SIBLING_AFTER, _SIBLINGS - 1)
-                if max_iterations is not None:
-                    more = min(more, max_iterations - state["it"] - 1)
-                if m.spec.fixed == "start":
-                    ends = list(dict.fromkeys(ends + [min(k + max(_gap(rng, n), 1), n - 1) for _ in range(more)]))
-                else:
-                    starts = list(dict.fromkeys(starts + [max(l - max(_gap(rng, n), 1), 0) for _ in range(more)]))
-            state["it"] += len(starts) + len(ends) - 1
-            if search:
-                cand = grow_search(model, a, seq, k, n - 1 - k + grow, _SEARCH_WIDTH,
-                                   None if time_limit is None else t0 + time_limit, cancel)
-            elif len(ends) > 1:
-                cand = _siblings(model, paths, a, seq, k, ends)
-            elif len(starts) > 1:
-                cand = _stack([candidates(model, paths, a, seq, "middle", s, l) for s in starts], 0)
-            else:
-                cand = candidates(model, paths, a, seq, kind, k, l, drop_head=reuse, grow=grow)
-            improved = False
-            if cand is not None:
-                full, lengths, head = cand
-                batch = part_batch(model, a, seq, kind, k, l, full, lengths, head) if reuse else None
-                if batch is None:
-                    batch = Batch(m, full, lengths)
-                costs = model.actor_costs(a, batch)
-                best = int(np.argmin(costs))
-                if costs[best] < current[a] - 1e-9 * max(1.0, abs(current[a])):
-                    new = np.concatenate([seq[:head], full[best, :lengths[best]]])
-                    seqs[a] = new
-                    model.set_sequence(a, new)
-                    # Coupled actors' costs change too; the total moves by a's change.
-                    fresh = model.actor_cost(a)
-                    if joint:
-                        total += fresh - current[a]
-                        shown = total
-                    else:
-                        shown = model.total()
-                    current[a] = fresh
-                    stale[coupled[a]] = True
-                    state["accepted"] += 1
-                    improved = True
-                    history.append((time.monotonic() - t0, state["it"], float(shown)))
-                    if on_improvement is not None:
-                        on_improvement(a, new, float(shown))
-            fails[a] = 0 if improved else fails[a] + len(starts) + len(ends) - 1
-            if fails[a] >= patience:
-                break
-            if progress is not None and elapsed - state["last_report"] > 0.25:
-                state["last_report"] = elapsed
-                # Stages share the bar; the clock and the budget are the whole run's.
-                done = (state["stage"] + float(np.mean(np.minimum(fails[group], patience))) / patience)
-                # An improvement resets the failed tries, but the bar never goes back.
-                frac = max(done / state["stages"], elapsed / time_limit if time_limit else 0.0,
-                           state["it"] / max_iterations if max_iterations else 0.0, state["frac"])
-                state["frac"] = frac
-                shown = total if joint else history[-1][2]
-                report(progress, frac, f"iteration {state['it']}, cost {shown:.4g}")
-        a += 1
-
-
-def _siblings(model, paths, a, seq, k, ends):
-    """Middle-move candidates from step ``k`` of a fixed-start actor to each of ``ends``, without the head.
-
-    The same rows as :func:`candidates` (``drop_head=True``) gives for each end,
-    stacked in the order of ``ends`` (a row that two ends both give comes once),
-    built together: ``F(s_k)`` and its paths once, one assembly for all.
-    Returns ``(rows, lengths, k)`` or ``None``.
-    """
-    m = model.models[a]
-    n = len(seq)
-    sets = [paths.for_frames(a, np.arange(k, l + 1) + m.spec.anchor_frame) for l in ends]
-    if any(ps is not sets[0] for ps in sets):
-        # Some pieces lie mostly under a frame constraint's window and some not: their
-        # candidates come from different path sets, so they are built one end at a time.
-        return _stack([candidates(model, paths, a, seq, "middle", k, l, drop_head=True) for l in ends], k)
-    ps = sets[0]
-    ft, _ = ps.forward(seq[k])
-    fv = np.nonzero(ft >= 0)[0]
-    firsts, backs, blens, tails = [], [], [], []
-    for l in ends:
-        bt, _ = ps.backward(seq[l])
-        bv = np.nonzero(bt >= 0)[0]
-        _, fi, bi = np.intersect1d(ft[fv], bt[bv], assume_unique=True, return_indices=True)
-        if fi.size == 0:
-            continue
-        bp, bl = ps.backward_paths(seq[l], bv[bi])
-        firsts.append(fv[fi])
-        backs.append(bp[:, 1:])
-        blens.append(bl - 1)
-        tails.append(np.full(fi.size, l + 1))
-    if not firsts:
-        return None
-    fp, fl = ps.forward_paths(seq[k], np.concatenate(firsts))
-    back = _pad_rows(backs)
-    # The tail after each row's end, a per-row slice of the current sequence.
-    start = np.concatenate(tails)
-    tl = n - start
-    cols = np.arange(max(int(tl.max()), 0))[None, :]
-    tail = np.where(cols < tl[:, None], seq[np.minimum(start[:, None] + cols, n - 1)], -1)
-    rows, lengths = assemble_rows([(fp, fl), (back, np.concatenate(blens)), (tail, tl)])
-    return _finish(model, paths, a, rows, lengths, k)
-
-
-def _stack(found, head):
-    """Candidate row sets stacked into one (each row once), with their common ``head``; ``None`` if all are."""
-    found = [c for c in found if c is not None]
-    if not found:
-        return None
-    rows, lengths = _unique_rows(_pad_rows([c[0] for c in found]), np.concatenate([c[1] for c in found]))
-    return rows, lengths, head
-
-
-def _pad_rows(arrays):
-    """2-D arrays of rows one under the other, padded with -1 to the widest."""
-    out = np.full((sum(len(x) for x in arrays), max(x.shape[1] for x in arrays)), -1, np.int64)
-    at = 0
-    for x in arrays:
-        out[at:at + len(x), :x.shape[1]] = x
-        at += len(x)
-    return out
 
 
 def _coupled(model, a, b):

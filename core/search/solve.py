@@ -19,8 +19,9 @@ from ..io.solution_file import ActorSolution, Solution, jsonable
 from ..io.transition_store import load_transitions
 from ..progress import report
 from .beam import beam_search_all, patience_for
+from .moves import ApproxPaths, random_sequence
 from .reach import path_term, reach_search
-from .replacement import ApproxPaths, formation_stages, optimize, random_sequence
+from .replacement import formation_stages, optimize
 from .shortest_paths import TransitionGraph, load_or_compute_paths
 
 __all__ = ["SolveResult", "snapshot", "solve_animation", "solution_from_result", "solution_dict", "step_cost_for"]
@@ -64,22 +65,27 @@ def _better_than(on_improvement, bound):
     return lambda a, seq, total: on_improvement(a, seq, total) if total < bound else None
 
 
-def _walk_unmet_paths(model, sequences, width, cancel, deadline, progress):
-    """``sequences`` with each unwalked path walked by the reach search, or None if none was.
+def _walk_paths(model, sequences, width, cancel, progress, deadline=None, unmet_only=False):
+    """``sequences`` with each actor's path walked by the reach search, or None if none was walked.
 
-    The model is left holding ``sequences``. A search cut short by ``deadline``
+    One path for both starts that walk: the explicit ``"reach"`` start (every
+    path the search can walk) and the walk of paths left unmet when every run
+    has converged (``unmet_only``). Actors are walked in turn, each seeing the
+    walks before it; the model is left holding what is returned (or
+    ``sequences`` when nothing was walked). A search cut short by ``deadline``
     (seconds on the monotonic clock) walks nothing; a cancel is raised.
     """
     def stop():
         return (cancel is not None and cancel()) or (deadline is not None and time.monotonic() > deadline)
 
     out = [np.asarray(s).copy() for s in sequences]
-    done = False
-    for t in model.terms:
-        if t.kind != "path" or path_term(model, t.actors[0]) is not t or not t.report(model.world)["unmet"]:
+    walked = False
+    for a in range(model.n_actors):
+        t = path_term(model, a)
+        if t is None or (unmet_only and not t.report(model.world)["unmet"]):
             continue
-        a = t.actors[0]
         try:
+            # The bar holds still (a run's progress never goes back); the message counts.
             seq = reach_search(model, a, width=width, cancel=stop, progress=progress)
         except Cancelled:
             if cancel is not None and cancel():
@@ -87,10 +93,9 @@ def _walk_unmet_paths(model, sequences, width, cancel, deadline, progress):
             seq = None  # out of time: what is walked stands
         if seq is not None:
             out[a] = seq
-            done = True
-    for a, s in enumerate(sequences):
-        model.set_sequence(a, s)
-    return out if done else None
+            model.set_sequence(a, seq)
+            walked = True
+    return out if walked else None
 
 
 def _stage(progress, lo, hi):
@@ -228,24 +233,13 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
     if time_limit is not None:
         opt["time_limit"] = float(time_limit)
     t0 = time.monotonic()
-    graphs = {}
-    for a in spec.actors:
-        if a.library in graphs:
-            continue
-        lib = libraries[a.library]
-        try:
-            costs, _ = load_transitions(lib)
-        except VideoSpritesError as err:
-            raise VideoSpritesError(f"actor {a.name!r}: {err}", path=err.path, actor=a.name) from None
-        graphs[a.library] = TransitionGraph(costs)
-    graph_list = [graphs.get(i) for i in range(len(libraries))]
-    model = CostModel(spec, libraries, graph_list)
+    graphs = _graphs(spec, libraries)
+    model = CostModel(spec, libraries, [graphs.get(i) for i in range(len(libraries))])
     snaps = None if on_snapshot is None else _Snapshots(model, on_snapshot, snapshot_interval)
     # Leaders before followers: beam search finds them in that order, and the optimizer
     # settles each stage before the next one joins (see core.search.replacement.formation_stages).
     stages = formation_stages(model)
     order = np.concatenate(stages) if stages else None
-    rng = np.random.default_rng(spec.seed)
     stats = {"method": method, "seed": spec.seed}
     if method == "beam":
         seqs, total, widths = beam_search_all(model, opt["beam_width"], spec.seed, opt["time_limit"],
@@ -255,136 +249,189 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         if snaps is not None:
             snaps.final(total)
         return SolveResult(model, seqs, method, [(elapsed, 0, total)], stats)
-    n_nearest = opt["n_nearest"]
+    paths = _approx_paths(model, graphs, libraries, opt["n_nearest"], progress, cancel, use_cache)
+    t_paths = time.monotonic() - t0
+    plan = _RunPlan(model, paths, opt, stages, order, t0, progress, cancel, on_improvement, snaps,
+                    keep_best_on_cancel)
+    best = plan.run()
+    for a, s in enumerate(best.sequences):
+        model.set_sequence(a, s)
+    stats.update(total=best.total, iterations=best.iterations, accepted=best.accepted,
+                 stopped=plan.stopped or best.stopped, optimize_s=best.elapsed, paths_s=t_paths,
+                 elapsed_s=time.monotonic() - t0, n_nearest=opt["n_nearest"], init=plan.best_kind,
+                 init_totals=plan.runs, runs=plan.run_log)
+    if snaps is not None:
+        snaps.final(best.total)
+    report(progress, 1.0, "cancelled: kept the best so far" if plan.stopped else "solved")
+    return SolveResult(model, best.sequences, method, best.history, stats)
+
+
+def _graphs(spec, libraries):
+    """Library index -> TransitionGraph, for the libraries the actors use."""
+    graphs = {}
+    for a in spec.actors:
+        if a.library in graphs:
+            continue
+        try:
+            costs, _ = load_transitions(libraries[a.library])
+        except VideoSpritesError as err:
+            raise VideoSpritesError(f"actor {a.name!r}: {err}", path=err.path, actor=a.name) from None
+        graphs[a.library] = TransitionGraph(costs)
+    return graphs
+
+
+def _approx_paths(model, graphs, libraries, n_nearest, progress, cancel, use_cache):
+    """The ``F``, ``B`` and ``S*`` of every library used (eq. 5's ``C^``), on the first fifth of the bar."""
+    seed = model.spec.seed
     plain = {}
     used = sorted(graphs)
     for j, li in enumerate(used):
         g = graphs[li]
         alpha = step_cost_for(g.csr)
         ga = g.with_node_penalty(np.full(g.n, alpha))
-        plain[li] = load_or_compute_paths(libraries[li], ga, n_nearest, _stage(progress, 0.2 * j / len(used),
-                                                                                0.2 * (j + 1) / len(used)),
-                                          cancel, seed=spec.seed, use_cache=use_cache,
-                                          variant=f"step_cost={alpha:.9g}")
-    t_paths = time.monotonic() - t0
-    paths = ApproxPaths(model, plain, n_nearest, seed=spec.seed)
-    # "both": optimize from each initializer (sharing the time) and keep the better. Beam
-    # search suits paths, a random walk suits look-ahead goals it would walk past greedily.
-    width = opt["init_width"]
-    kinds = [("beam", width), ("random", None)] if opt["init"] == "both" else [(opt["init"], width)]
-    widest = width * _WIDEN ** _MAX_WIDENINGS
-    best = None
-    best_kind = None
-    runs = {}
-    run_log = []
-    hi = 0.2  # where the progress bar's last run ended
-    fruitless = 0  # runs in a row that did not beat the best by _RESTART_GAIN
-    stopped = None
-    walked = None  # the start the reach search made from the best so far
-    reach_tried = False
-    j = 0
-    try:
-        while j < len(kinds):
-            kind, w = kinds[j]
-            t_init = time.monotonic() - t0
-            if kind in ("beam", "reach"):
-                init, _, _ = beam_search_all(model, w, spec.seed, None, None, cancel,
-                                             patience=patience_for(spec.fps), order=order)
-                if kind == "reach":
-                    # The beam's sequences stand for the actors the reach search cannot walk.
-                    for a in range(model.n_actors):
-                        # The bar holds still (a run's progress never goes back); the message counts.
-                        seq = reach_search(model, a, width=opt["reach_width"], cancel=cancel,
-                                           progress=_stage(progress, hi, hi))
-                        if seq is not None:
-                            init[a] = seq
-                            model.set_sequence(a, seq)
-            elif kind == "walked":
-                init = walked  # the best so far, its unmet paths walked by the reach search
-            else:
-                init = [random_sequence(m, m.spec.length, rng) for m in model.models]
-            remaining = None
-            if opt["time_limit"] is not None:
-                now = time.monotonic() - t0
-                remaining = max(opt["time_limit"] - now, 0.0) / (len(kinds) - j)
-                # Progress follows the clock, never backwards (a run may end before its share),
-                # and keeps a tenth back: restarts may follow a run that ends early.
-                lo = max(0.2 + 0.8 * min(now / opt["time_limit"], 1.0), hi)
-                hi = lo + 0.9 * max(0.2 + 0.8 * min((now + remaining) / opt["time_limit"], 1.0) - lo, 0.0)
-            else:
-                # A share of what is left, keeping one back: runs may be added (wider starts).
-                lo = hi
-                hi = lo + (1.0 - lo) / (len(kinds) - j + 1)
-            label = "reach" if kind == "walked" else kind if w is None or w == width or kind == "reach" \
-                else f"beam{w}"
-            report(progress, lo, f"run {j + 1}: optimizing from the {label} start")
-            t_run = time.monotonic() - t0  # history times count from the solve's start, after this start's init
-            try:
-                res = optimize(model, paths, init, patience=opt["patience"], max_iterations=opt["max_iterations"],
-                               time_limit=remaining, turn=opt["turn"], seed=spec.seed,
-                               progress=_ticking(_stage(progress, lo, hi), snaps), cancel=cancel,
-                               on_improvement=_watch(on_improvement, snaps, best.total if best else None),
-                               stages=stages, stage_width=opt["follower_width"])
-            except Cancelled as err:
-                res = getattr(err, "partial", None)
-                if not keep_best_on_cancel or res is None:
-                    raise
-                # The interrupted run competes with the finished ones, as if it had stopped.
-                stopped = "cancelled"
-            res.history = [(t + t_run, i, c) for t, i, c in res.history]
-            runs.setdefault(label, []).append(res.total)
-            run_log.append({"init": label, "init_s": t_init, "start_s": t_run, "end_s": time.monotonic() - t0,
-                            "total": res.total, "stopped": res.stopped, "iterations": res.iterations})
-            if best is None or res.total < best.total:
-                # A restart counts as fruitful only if it beats the best by a visible margin.
-                fruitless = 0 if best is None or res.total < best.total * (1 - _RESTART_GAIN) else fruitless + 1
-                best, best_kind = res, label
-            else:
-                fruitless += 1
-            j += 1
-            if stopped is not None:
-                break
-            if j < len(kinds) or res.stopped != "patience" or (opt["max_iterations"] is not None):
-                continue
-            # Every run converged. A path still unwalked gets, once, a start from the best so
-            # far with that actor's path walked by the reach search (slow footage whose walks
-            # stall partway); a constraint still unmet then gets a wider beam-search start, up
-            # to two more, time limit or not; then, with time left, random restarts (hill
-            # climbing on real libraries ends in local minima that a new start often avoids).
-            tried = max((ww for k, ww in kinds if k == "beam"), default=0)
-            left = None if opt["time_limit"] is None else opt["time_limit"] - (time.monotonic() - t0)
-            if opt["init"] != "random" and (left is None or left > _MIN_RESTART_S):
-                for a, sq in enumerate(best.sequences):
-                    model.set_sequence(a, sq)
-                if not reach_tried and not any(k == "reach" for k, _ in kinds):
-                    reach_tried = True  # once: a search that found no walk would find none again
-                    deadline = None if left is None else time.monotonic() + left
-                    walked = _walk_unmet_paths(model, best.sequences, opt["reach_width"], cancel, deadline,
-                                               _stage(progress, hi, hi))
-                    if walked is not None:
-                        kinds.append(("walked", None))
-                        continue
-                if tried and tried < widest and any(c["unmet"] for c in model.breakdown()):
-                    kinds.append(("beam", tried * _WIDEN))
+        plain[li] = load_or_compute_paths(libraries[li], ga, n_nearest,
+                                          _stage(progress, 0.2 * j / len(used), 0.2 * (j + 1) / len(used)),
+                                          cancel, seed=seed, use_cache=use_cache, variant=f"step_cost={alpha:.9g}")
+    return ApproxPaths(model, plain, n_nearest, seed=seed)
+
+
+class _RunPlan:
+    """The runs of one solve: optimize from each start in turn, then from more while they pay.
+
+    ``"both"`` optimizes from each initializer (sharing the time) and keeps the
+    better: beam search suits paths, a random walk suits look-ahead goals it
+    would walk past greedily. When every run has converged, a path still
+    unwalked gets, once, a start from the best so far with that path walked
+    by the reach search (slow footage whose walks stall partway); a
+    constraint still unmet then gets a wider beam-search start, up to two
+    more, time limit or not; then, with time left, random restarts (hill
+    climbing on real libraries ends in local minima that a new start often
+    avoids).
+    """
+
+    def __init__(self, model, paths, opt, stages, order, t0, progress, cancel, on_improvement, snaps,
+                 keep_best_on_cancel):
+        self.model, self.paths, self.opt, self.stages, self.order, self.t0 = model, paths, opt, stages, order, t0
+        self.progress, self.cancel, self.on_improvement, self.snaps = progress, cancel, on_improvement, snaps
+        self.keep_best_on_cancel = keep_best_on_cancel
+        self.rng = np.random.default_rng(model.spec.seed)
+        self.width = opt["init_width"]
+        self.kinds = [("beam", self.width), ("random", None)] if opt["init"] == "both" else [(opt["init"], self.width)]
+        self.widest = self.width * _WIDEN ** _MAX_WIDENINGS
+        self.best = self.best_kind = None
+        self.runs, self.run_log = {}, []
+        self.hi = 0.2  # where the progress bar's last run ended
+        self.fruitless = 0  # runs in a row that did not beat the best by _RESTART_GAIN
+        self.stopped = None
+        self.walked = None  # the start the reach search made from the best so far
+        self.reach_tried = False
+
+    def run(self):
+        """Every planned run; returns the best :class:`~core.search.replacement.OptimizeResult`."""
+        j = 0
+        try:
+            while j < len(self.kinds):
+                res = self._run(j)
+                j += 1
+                if self.stopped is not None:
+                    break
+                if j < len(self.kinds) or res.stopped != "patience" or self.opt["max_iterations"] is not None:
                     continue
-            if left is not None and left > _MIN_RESTART_S and fruitless < _FRUITLESS_RESTARTS:
-                kinds.append(("random", None))
-    except Cancelled:
-        # Cancelled while a later run's start was searched: the finished runs stand.
-        if not keep_best_on_cancel or best is None:
-            raise
-        stopped = "cancelled"
-    for a, s in enumerate(best.sequences):
-        model.set_sequence(a, s)
-    res = best
-    stats.update(total=res.total, iterations=res.iterations, accepted=res.accepted,
-                 stopped=stopped or res.stopped, optimize_s=res.elapsed, paths_s=t_paths,
-                 elapsed_s=time.monotonic() - t0, n_nearest=n_nearest, init=best_kind, init_totals=runs,
-                 runs=run_log)
-    if snaps is not None:
-        snaps.final(res.total)
-    report(progress, 1.0, "cancelled: kept the best so far" if stopped else "solved")
-    return SolveResult(model, res.sequences, method, res.history, stats)
+                self._plan_more()
+        except Cancelled:
+            # Cancelled while a later run's start was searched: the finished runs stand.
+            if not self.keep_best_on_cancel or self.best is None:
+                raise
+            self.stopped = "cancelled"
+        return self.best
+
+    def _start(self, kind, w):
+        model, spec = self.model, self.model.spec
+        if kind in ("beam", "reach"):
+            init, _, _ = beam_search_all(model, w, spec.seed, None, None, self.cancel,
+                                         patience=patience_for(spec.fps), order=self.order)
+            if kind == "reach":
+                # The beam's sequences stand for the actors the reach search cannot walk.
+                walked = _walk_paths(model, init, self.opt["reach_width"], self.cancel,
+                                     _stage(self.progress, self.hi, self.hi))
+                init = walked if walked is not None else init
+            return init
+        if kind == "walked":
+            return self.walked  # the best so far, its unmet paths walked by the reach search
+        return [random_sequence(m, m.spec.length, self.rng) for m in model.models]
+
+    def _shares(self, j):
+        """``(remaining seconds, lo, hi)`` of run ``j``: its share of the time and of the bar."""
+        opt, limit = self.opt, self.opt["time_limit"]
+        left_runs = len(self.kinds) - j
+        if limit is None:
+            # A share of what is left, keeping one back: runs may be added (wider starts).
+            lo = self.hi
+            return None, lo, lo + (1.0 - lo) / (left_runs + 1)
+        now = time.monotonic() - self.t0
+        remaining = max(opt["time_limit"] - now, 0.0) / left_runs
+        # Progress follows the clock, never backwards (a run may end before its share),
+        # and keeps a tenth back: restarts may follow a run that ends early.
+        lo = max(0.2 + 0.8 * min(now / limit, 1.0), self.hi)
+        return remaining, lo, lo + 0.9 * max(0.2 + 0.8 * min((now + remaining) / limit, 1.0) - lo, 0.0)
+
+    def _run(self, j):
+        """Optimize from the start ``self.kinds[j]``; the run is recorded and returned."""
+        opt, model, progress = self.opt, self.model, self.progress
+        kind, w = self.kinds[j]
+        t_init = time.monotonic() - self.t0
+        init = self._start(kind, w)
+        remaining, lo, self.hi = self._shares(j)
+        label = "reach" if kind == "walked" else kind if w is None or w == self.width or kind == "reach" \
+            else f"beam{w}"
+        report(progress, lo, f"run {j + 1}: optimizing from the {label} start")
+        t_run = time.monotonic() - self.t0  # history times count from the solve's start, after this start's init
+        best = self.best
+        try:
+            res = optimize(model, self.paths, init, patience=opt["patience"], max_iterations=opt["max_iterations"],
+                           time_limit=remaining, turn=opt["turn"], seed=model.spec.seed,
+                           progress=_ticking(_stage(progress, lo, self.hi), self.snaps), cancel=self.cancel,
+                           on_improvement=_watch(self.on_improvement, self.snaps, best.total if best else None),
+                           stages=self.stages, stage_width=opt["follower_width"])
+        except Cancelled as err:
+            res = getattr(err, "partial", None)
+            if not self.keep_best_on_cancel or res is None:
+                raise
+            # The interrupted run competes with the finished ones, as if it had stopped.
+            self.stopped = "cancelled"
+        res.history = [(t + t_run, i, c) for t, i, c in res.history]
+        self.runs.setdefault(label, []).append(res.total)
+        self.run_log.append({"init": label, "init_s": t_init, "start_s": t_run, "end_s": time.monotonic() - self.t0,
+                             "total": res.total, "stopped": res.stopped, "iterations": res.iterations})
+        if best is None or res.total < best.total:
+            # A restart counts as fruitful only if it beats the best by a visible margin.
+            self.fruitless = 0 if best is None or res.total < best.total * (1 - _RESTART_GAIN) else self.fruitless + 1
+            self.best, self.best_kind = res, label
+        else:
+            self.fruitless += 1
+        return res
+
+    def _plan_more(self):
+        """Every run converged: plan one more start, or none (see the class docstring)."""
+        opt, model = self.opt, self.model
+        tried = max((ww for k, ww in self.kinds if k == "beam"), default=0)
+        left = None if opt["time_limit"] is None else opt["time_limit"] - (time.monotonic() - self.t0)
+        if opt["init"] != "random" and (left is None or left > _MIN_RESTART_S):
+            for a, sq in enumerate(self.best.sequences):
+                model.set_sequence(a, sq)
+            if not self.reach_tried and not any(k == "reach" for k, _ in self.kinds):
+                self.reach_tried = True  # once: a search that found no walk would find none again
+                deadline = None if left is None else time.monotonic() + left
+                self.walked = _walk_paths(model, self.best.sequences, opt["reach_width"], self.cancel,
+                                          _stage(self.progress, self.hi, self.hi), deadline, unmet_only=True)
+                if self.walked is not None:
+                    self.kinds.append(("walked", None))
+                    return
+            if tried and tried < self.widest and any(c["unmet"] for c in model.breakdown()):
+                self.kinds.append(("beam", tried * _WIDEN))
+                return
+        if left is not None and left > _MIN_RESTART_S and self.fruitless < _FRUITLESS_RESTARTS:
+            self.kinds.append(("random", None))
 
 
 # --------------------------------------------------------------------------- the solve as a solution

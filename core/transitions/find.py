@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 
 from ..errors import VideoSpritesError
 from ..io.atomic import atomic_write_bytes
-from ..io.library import Library, load_library, predecessors
+from ..io.library import Library, load_library, predecessors, transitions_dir
 from ..io.transition_store import save_transitions
 from ..progress import check_cancel, report
 from .classifier import read_labels, train_default, train_from_labels
@@ -321,7 +321,7 @@ def write_structure_png(library_path, costs, successor, n_original=None, size=51
     ok, png = cv2.imencode(".png", structure_image(costs, successor, n_original, size))
     if not ok:
         raise VideoSpritesError("could not encode the transition structure picture")
-    path = os.path.join(os.fspath(library_path), "transitions", STRUCTURE_PNG)
+    path = os.path.join(transitions_dir(library_path), STRUCTURE_PNG)
     atomic_write_bytes(path, png.tobytes())
     return path
 

@@ -219,8 +219,6 @@ def test_bake_refuses_bad_input_and_writes_nothing(lib, tmp_path):
     assert os.listdir(tmp_path / "b") == [BAKE_JSON]
 
 
-
-
 def test_bake_into_an_unwritable_folder_says_so(lib, tmp_path):
     ro = tmp_path / "ro"
     ro.mkdir()

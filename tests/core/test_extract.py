@@ -54,6 +54,7 @@ def _iou(a, b):
     return (a & b).sum() / max((a | b).sum(), 1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("clip_name,kind", [("green_clip", "chroma"), ("plate_clip", "difference")])
 def test_soft_alpha_matches_true_mask(clip_name, kind, request):
     clip, truth = request.getfixturevalue(clip_name)
@@ -90,6 +91,7 @@ def _reference_ground(camera, mask):
     return camera.pixel_to_ground(np.array([xs[band].mean(), bottom + 0.5]))
 
 
+@pytest.mark.slow
 def test_ground_position_within_two_percent_of_walked_extent(green_library, green_clip):
     lib, _, truth = green_library
     clip, _ = green_clip
@@ -255,6 +257,7 @@ def test_progress_reported(green_clip, tmp_path):
     assert seen[0] == 0.0 and seen[-1] == 1.0 and np.all(np.diff(seen) >= 0)
 
 
+@pytest.mark.slow
 def test_deterministic(green_clip, tmp_path):
     clip, truth = green_clip
     cam = Camera.from_json(truth["camera"])
@@ -265,6 +268,7 @@ def test_deterministic(green_clip, tmp_path):
     assert_array_equal(a.ground, b.ground)
 
 
+@pytest.mark.slow
 def test_min_motion_drops_still_frames(plate_clip, tmp_path):
     clip, truth = plate_clip
     stops = [r for r in truth["frames"][:150] if r["state"] == "stop" and r["inside"]]
@@ -277,6 +281,7 @@ def test_min_motion_drops_still_frames(plate_clip, tmp_path):
     assert np.median(speeds) >= 0.05
 
 
+@pytest.mark.slow
 def test_difference_key_on_plate(plate_clip, tmp_path):
     clip, truth = plate_clip
     res = extract(str(clip), str(tmp_path / "p"), camera=Camera.from_json(truth["camera"]),

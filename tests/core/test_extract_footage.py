@@ -20,6 +20,7 @@ def clip(name):
     return path
 
 
+@pytest.mark.slow
 def test_green_screen_keys_clean_with_soft_edge(tmp_path):
     res = extract(clip("greenscreen_axe_man.mp4"), str(tmp_path / "axe"))
     assert res.key == "chroma"
@@ -34,6 +35,7 @@ def test_green_screen_keys_clean_with_soft_edge(tmp_path):
     assert soft.sum() / inside.sum() > 0.02, "alpha is binary"
 
 
+@pytest.mark.slow
 def test_mouse_by_background_subtraction(tmp_path):
     res = extract(clip("openfield_mouse.mp4"), str(tmp_path / "mouse"), options=ExtractOptions(stop=300))
     assert res.key == "difference"
@@ -46,6 +48,7 @@ def test_mouse_by_background_subtraction(tmp_path):
     assert lib.shadow.max() > 0
 
 
+@pytest.mark.slow
 def test_two_flies_tracked_into_two_libraries(tmp_path):
     res = extract(clip("fly_pair.mp4"), str(tmp_path / "fly"), options=ExtractOptions(subjects=2, stop=300))
     assert res.key == "difference"

@@ -177,6 +177,7 @@ def test_top_down_clip_is_not_taken_for_a_side_view(static_lib):
 
 # -- (4) a camera that moves ------------------------------------------------
 
+@pytest.mark.slow
 def test_panning_camera_registered_within_the_static_accuracy(static_lib, pan_clip, tmp_path):
     s_lib, _, s_truth = static_lib
     folder, truth = pan_clip
@@ -211,6 +212,7 @@ def test_panning_camera_unregistered_is_said_and_wrong(pan_clip, tmp_path):
     assert np.median(err) > 20 * MPP * 1000  # the feature matters: without it, tens of pixels off
 
 
+@pytest.mark.slow
 def test_still_subject_under_a_panning_camera_gets_a_still_track(tmp_path):
     _write(tmp_path / "clip", frames=60, metres_per_pixel=MPP, pan=(1.0, 0.5), still=True)
     res = extract(str(tmp_path / "clip"), str(tmp_path / "lib"), options=ExtractOptions(register="on"))
@@ -251,6 +253,7 @@ def _clip(name):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.footage
 def test_green_screen_side_view(tmp_path):
     path = _clip("greenscreen_axe_man.mp4")
@@ -270,6 +273,7 @@ def test_green_screen_side_view(tmp_path):
     assert top.camera_model["model"] == "topdown" and dt[:, 1].std() > dt[:, 0].std()
 
 
+@pytest.mark.slow
 @pytest.mark.footage
 def test_fly_pair_registered_to_the_floor(tmp_path):
     path = _clip("fly_pair.mp4")

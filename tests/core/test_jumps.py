@@ -18,14 +18,14 @@ from core.costs.state import Batch
 from core.errors import Cancelled, VideoSpritesError
 from core.io.library import load_library
 from core.io.library_writer import LibraryWriter
-from core.search.replacement import ApproxPaths, _move, candidates, grow_search, part_batch, random_sequence
+from core.search.moves import ApproxPaths, candidates, grow_search, part_batch, pick_move, random_sequence
 from core.search.shortest_paths import TransitionGraph, load_or_compute_paths
 from core.io.solution_file import Solution
 from core.search.solve import solution_dict, solution_from_result, solve_animation
 from core.spec.parse import parse_spec
 from core.io.transition_store import load_transitions, save_transitions
 
-from motion_library import circle, make_motion_library
+from motion_library import circle
 
 RASTER = {"width": 4, "height": 4, "metres_per_pixel": 0.02, "ground_row": 3}
 
@@ -95,8 +95,8 @@ def test_close_jumps_and_moving_repeats_cost_more(tiny, fixed):
 
 
 @pytest.fixture(scope="module")
-def motion(tmp_path_factory):
-    return make_motion_library(str(tmp_path_factory.mktemp("jmotion") / "lib"), 2000, seed=3)
+def motion(motion_library_2000):
+    return motion_library_2000
 
 
 @pytest.mark.parametrize("fixed", ["start", "end"])
@@ -114,7 +114,7 @@ def test_cascades_score_the_same_on_changed_parts(motion, fixed):
     for _ in range(60):
         seq = random_sequence(model.models[0], 80, rng, stay=0.5)
         model.set_sequence(0, seq)
-        kind, k, l = _move(rng, len(seq), True, True, "end" if fixed == "start" else "start")
+        kind, k, l = pick_move(rng, len(seq), True, True, "end" if fixed == "start" else "start")
         cand = candidates(model, paths, 0, seq, kind, k, l)
         if cand is None:
             continue
@@ -191,6 +191,7 @@ def _motion_model(lib, points, length=60, max_length=60, tolerance=0.1):
     return CostModel(parse_spec(data, fps=lib.fps), [lib], [TransitionGraph(costs)])
 
 
+@pytest.mark.slow
 def test_a_short_start_grows_until_the_path_is_walked(motion):
     # A 1.6 m line needs about 5 s at a walk; the actor starts at 1 s and may grow to 10 s.
     data = {"time_unit": "seconds",

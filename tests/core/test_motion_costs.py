@@ -14,7 +14,8 @@ from core.costs.state import Batch
 from core.io.library import load_library
 from core.io.library_writer import LibraryWriter
 from core.costs.motion import held_index, positions, step_frames
-from core.search.replacement import ApproxPaths, _move, _siblings, _stack, candidates, part_batch, random_sequence
+from core.search.moves import (ApproxPaths, candidates, part_batch, pick_move, random_sequence, siblings,
+                               stack_pieces)
 from core.search.shortest_paths import TransitionGraph, load_or_compute_paths
 from core.spec.parse import parse_spec
 from core.io.transition_store import load_transitions, save_transitions
@@ -259,7 +260,7 @@ def test_changed_part_scores_equal_full_scores(motion):
         tested = 0
         for _ in range(40):
             seq = model.world.seqs[0]
-            kind, k, l = _move(rng, len(seq), True, True)
+            kind, k, l = pick_move(rng, len(seq), True, True)
             cand = candidates(model, paths, 0, seq, kind, k, l)
             if cand is None:
                 continue
@@ -303,7 +304,7 @@ def test_sibling_moves_score_as_separate_moves(motion, frame_window):
     model.set_sequence(0, random_sequence(model.models[0], 80, rng))
     seq = model.world.seqs[0]
     k, ends = 10, [14, 20, 33]
-    rows, lengths, head = _siblings(model, paths, 0, seq, k, ends)
+    rows, lengths, head = siblings(model, paths, 0, seq, k, ends)
     assert head == k
     got = model.actor_costs(0, part_batch(model, 0, seq, "middle", k, ends[0], rows, lengths, head))
     got = {tuple(r[:n]): c for r, n, c in zip(rows, lengths, got)}
@@ -333,7 +334,7 @@ def test_fixed_end_siblings_score_as_separate_moves(motion):
     l, starts = 60, [52, 41, 20]
     assert model.reusable(0)
     found = [candidates(model, paths, 0, seq, "middle", k, l) for k in starts]
-    rows, lengths, head = _stack(found, 0)
+    rows, lengths, head = stack_pieces(found, 0)
     got = model.actor_costs(0, part_batch(model, 0, seq, "middle", starts[0], l, rows, lengths))
     got = {tuple(r[:n]): c for r, n, c in zip(rows, lengths, got)}
     assert head == 0 and len(got) == len(rows)
@@ -377,7 +378,7 @@ def test_a_follower_that_ends_before_its_leader_pays_for_the_frames_it_misses(mo
     for _ in range(60):
         a = int(rng.integers(2))
         seq = model.world.seqs[a]
-        kind, k, l = _move(rng, len(seq), True, True)
+        kind, k, l = pick_move(rng, len(seq), True, True)
         cand = candidates(model, paths, a, seq, kind, k, l)
         if cand is None:
             continue

@@ -1,5 +1,6 @@
 """core/ and the plain-Python command line work where Blender cannot be imported."""
 
+import graphlib
 import subprocess
 import sys
 from pathlib import Path
@@ -86,3 +87,66 @@ finally:
     proc = _run(code, str(REPO))
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith("usage: video_sprites")
+
+
+# --------------------------------------------------------------------------- core reaches nothing outside it
+
+_THIRD_PARTY = {"numpy", "scipy", "cv2"}
+
+
+def _core_imports():
+    """``{module: [(imported module, at module level), ...]}`` for every module under core/."""
+    import ast
+
+    out = {}
+    for path in sorted((REPO / "core").rglob("*.py")):
+        rel = path.relative_to(REPO).with_suffix("")
+        parts = list(rel.parts)
+        is_pkg = parts[-1] == "__init__"
+        if is_pkg:
+            parts = parts[:-1]
+        name = ".".join(parts)
+        package = parts if is_pkg else parts[:-1]
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        top = set(map(id, tree.body))
+        found = []
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                found += [(a.name, id(node) in top) for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package[:len(package) - node.level + 1]
+                    mod = ".".join(base + ([node.module] if node.module else []))
+                    targets = [mod] if node.module else [f"{mod}.{a.name}" for a in node.names]
+                else:
+                    targets = [node.module]
+                found += [(t, id(node) in top) for t in targets]
+        out[name] = found
+    return out
+
+
+def test_core_imports_only_itself_the_standard_library_numpy_scipy_and_opencv():
+    allowed = set(sys.stdlib_module_names) | _THIRD_PARTY
+    bad = [(mod, t) for mod, found in _core_imports().items() for t, _ in found
+           if t.split(".")[0] != "core" and t.split(".")[0] not in allowed]
+    assert bad == []
+
+
+def test_core_has_no_import_circle():
+    imports = _core_imports()
+    modules = set(imports)
+
+    def owner(target):
+        # "core.io.atomic.atomic_write" names a module or a name inside one: take the longest module
+        while target and target not in modules:
+            target = target.rpartition(".")[0]
+        return target
+
+    graph = {m: {owner(t) for t, at_top in found if at_top and owner(t) and owner(t) != m}
+             for m, found in imports.items()}
+    # a package's __init__ importing its own submodules is not a circle through them
+    graph = {m: {t for t in deps if not m.startswith(t + ".")} for m, deps in graph.items()}
+    try:
+        tuple(graphlib.TopologicalSorter(graph).static_order())
+    except graphlib.CycleError as err:
+        raise AssertionError(f"import circle: {' -> '.join(err.args[1])}") from None

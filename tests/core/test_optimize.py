@@ -8,15 +8,15 @@ from numpy.testing import assert_array_equal
 
 from video_sprites import cli
 from core.search.beam import beam_search
-from core.errors import Cancelled, VideoSpritesError
+from core.errors import Cancelled, SpecError, VideoSpritesError
 from core.io.library import load_library
 from core.io.library_writer import LibraryWriter
-from core.search.replacement import assemble_rows, fit_lengths, formation_stages
+from core.search.moves import assemble_rows, fit_lengths
+from core.search.replacement import formation_stages
 from core.search.solve import solution_dict, solve_animation
 from core.spec.parse import parse_spec
 from core.io.transition_store import load_transitions
 
-from motion_library import make_motion_library
 
 SPEC = {"time_unit": "seconds",
         "actors": [{"name": "hamster", "start": [0.0, 0.0], "length": 3}],
@@ -27,8 +27,8 @@ SPEC = {"time_unit": "seconds",
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return make_motion_library(str(tmp_path_factory.mktemp("opt") / "lib"), 2000, seed=3)
+def lib(motion_library_2000):
+    return motion_library_2000
 
 
 def _spec(lib, data=SPEC, seed=0):
@@ -92,6 +92,7 @@ def test_replacement_beats_its_beam_initialisation(lib):
     assert hist[-1] < hist[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fixed", ["start", "end"])
 def test_failed_tries_grow_into_sibling_batches(lib, monkeypatch, fixed):
     # After runs of failures, middle pieces of several lengths sharing a head (fixed
@@ -99,7 +100,7 @@ def test_failed_tries_grow_into_sibling_batches(lib, monkeypatch, fixed):
     # what the total says.
     import core.search.replacement as op
     sizes = []
-    name = "_siblings" if fixed == "start" else "_stack"
+    name = "siblings" if fixed == "start" else "stack_pieces"
     real = getattr(op, name)
 
     def spy(*args):
@@ -118,6 +119,7 @@ def test_failed_tries_grow_into_sibling_batches(lib, monkeypatch, fixed):
     _valid(lib, res.sequences[0])
 
 
+@pytest.mark.slow
 def test_restarts_end_when_they_stop_paying(lib):
     # With time left every run converged, so random restarts follow; three in a row
     # that do not beat the best by 1% end the solve long before its limit.
@@ -129,7 +131,8 @@ def test_restarts_end_when_they_stop_paying(lib):
     fr = [f for f, _ in seen]
     assert np.all(np.diff(fr) >= 0) and fr[-1] == 1.0
     assert max(f for f, m in seen if m.startswith("run ")) < 1.0
-    assert res.stats["elapsed_s"] < 300 and all(r["stopped"] == "patience" for r in runs)
+    # ended by the restarts' rule, not by the time limit
+    assert res.stats["stopped"] == "patience" and all(r["stopped"] == "patience" for r in runs)
     assert [r["init"] for r in runs[:2]] == ["beam", "random"] and len(runs) >= 4
     best_before = min(r["total"] for r in runs[:-3])
     assert all(r["total"] >= 0.99 * best_before for r in runs[-3:])
@@ -162,14 +165,19 @@ def test_formation_stages_put_leaders_first(lib):
     # a budget spent inside the first stage still returns every actor's sequence
     assert res.stats["stopped"] == "iterations"
     assert len(res.sequences) == 4 and all(len(s) == 30 for s in res.sequences)
+    # followers in a loop have no leader: the spec is refused before any solve (core.spec)
     cyc = dict(data, constraints=[_follow("a", "b"), _follow("b", "a")])
-    assert formation_stages(solve_animation(_spec(lib, cyc), [lib]).model) == []
+    with pytest.raises(SpecError, match="follow each other in a loop"):
+        _spec(lib, cyc)
 
 
-def test_a_time_limit_leaves_followers_their_stage_and_a_world_offset_follower_copies_its_leader(lib):
+@pytest.mark.slow
+def test_a_time_limit_leaves_followers_their_stage_and_a_world_offset_follower_copies_its_leader(lib,
+                                                                                                counting_clock):
     # A leader that never converges (patience beyond the budget) used to spend the whole time
     # limit in the first stage: the follower kept its first guess. Now each earlier stage gets its
     # share, and a follower at a world offset, same library, plays its leader's own sprites.
+    # The clock counts readings (2 ms each), so the limit is the same work on any machine.
     pts = [[0.0, 0.0], [0.7, 0.15], [1.2, 0.6]]
     data = {"time_unit": "seconds",
             "actors": [{"name": "leader", "start": pts[0], "length": 3, "min_length": 2},
@@ -180,6 +188,7 @@ def test_a_time_limit_leaves_followers_their_stage_and_a_world_offset_follower_c
                              "offset": [0.0, 0.4], "strength": 2000.0, "tolerance": 0.04}],
             "optimizer": {"patience": 10 ** 9, "time_limit": 6.0, "n_nearest": 60, "init": "beam"}}
     res = solve_animation(_spec(lib, data), [lib])
+    assert res.stats["stopped"] == "time"
     lead, follow = res.sequences
     row = next(r for r in res.model.breakdown() if r["type"] == "location")
     # the leader may have moved on since the follower's last turn, but not far

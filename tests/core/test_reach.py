@@ -34,6 +34,7 @@ def _model(lib, data):
     return CostModel(spec, [lib], [TransitionGraph(costs)])
 
 
+@pytest.mark.slow
 def test_reach_walks_the_circle_cheaper_than_a_beam(lib):
     model = _model(lib, _circle_spec())
     seq = reach_search(model, 0, width=50)
@@ -56,6 +57,7 @@ def test_reach_walks_the_circle_cheaper_than_a_beam(lib):
     assert "walking 'walker''s path" in told[-1][1] and "walks at its end" in told[-1][1]
 
 
+@pytest.mark.slow
 def test_reach_step_cost_is_the_models(lib):
     # The search adds the path's and smoothness terms' costs step by step; the model
     # scores whole sequences: the two must agree on the walk it returns.
@@ -80,12 +82,14 @@ def test_reach_leaves_what_it_cannot_walk(lib):
     assert reach_search(_model(lib, data), 0) is None
 
 
+@pytest.mark.slow
 def test_solve_from_the_reach_start(lib):
     res, sol = solve_scene(_circle_spec(), lib, patience=100, init="reach", reach_width=50)
     assert res.stats["init"] == "reach"
     assert solution_cost(sol, "path")["measures"]["remaining"] <= 0.05 and sol["unmet"] == []
 
 
+@pytest.mark.slow
 def test_a_path_left_unwalked_gets_a_reach_start(lib):
     # A 30-frame start and a tiny patience: the default starts stop long before the circle's
     # end, so the solve walks the path with the reach search from the best so far.

@@ -13,7 +13,6 @@ from core.io.solution_file import ActorSolution, Solution, jsonable, load_soluti
 from core.search.solve import _Snapshots, snapshot, solution_dict, solution_from_result, solve_animation
 from core.spec.parse import parse_spec
 
-from motion_library import make_motion_library
 
 SPEC = {"time_unit": "seconds",
         "actors": [{"name": "left", "start": [-0.5, 0.0], "length": 2},
@@ -27,8 +26,8 @@ SPEC = {"time_unit": "seconds",
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    return make_motion_library(str(tmp_path_factory.mktemp("solmodel") / "lib"), 2000, seed=3)
+def lib(motion_library_2000):
+    return motion_library_2000
 
 
 def _spec(lib, data=SPEC, **optimizer):

@@ -14,6 +14,7 @@ from core.extraction.camera import Camera
 from core.errors import Cancelled, VideoSpritesError
 from core.synth.clip import SynthScene, load_truth, render_frames, synthesize, truth_arrays
 from core.synth.creature import gait_parameters
+from unwritable import read_only
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 PYTHON = sys.executable
@@ -277,20 +278,21 @@ def test_bad_api_arguments(tmp_path, kwargs, needle):
         synthesize(tmp_path / "x.avi", frames=2)
 
 
-def test_unwritable_output_folder(tmp_path):
+def test_output_folder_that_is_a_file(tmp_path):
     blocker = tmp_path / "afile"
     blocker.write_text("not a folder")
     with pytest.raises(VideoSpritesError, match="does not exist"):
         synthesize(blocker / "x.mp4", frames=3)
-    if os.geteuid() != 0:  # root ignores permission bits
-        ro = tmp_path / "ro"
-        ro.mkdir()
-        ro.chmod(0o555)
-        try:
-            with pytest.raises(VideoSpritesError, match="not writable"):
-                synthesize(ro / "x.mp4", frames=3)
-        finally:
-            ro.chmod(0o755)
+
+
+def test_read_only_output_folder_says_so(tmp_path):
+    # read_only makes the folder unwritable for root too (CI runs as root), or skips this test alone
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    with read_only(ro):
+        with pytest.raises(VideoSpritesError, match="not writable"):
+            synthesize(ro / "x.mp4", frames=3)
+    assert os.listdir(ro) == []
 
 
 def test_cancel_leaves_nothing_and_keeps_old_files(tmp_path):

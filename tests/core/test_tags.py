@@ -57,6 +57,7 @@ def test_frames_without_sprites_change_nothing(lib_path):
     assert Path(lib_path, "tags.json").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_tag_command(lib_path):
     def cli(*args):
         return subprocess.run([sys.executable, str(REPO), "tag", lib_path, *args], capture_output=True,

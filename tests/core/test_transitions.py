@@ -287,6 +287,7 @@ def test_same_seed_same_result(tmp_path):
     assert r1.classifier.to_json() == r2.classifier.to_json()
 
 
+@pytest.mark.slow
 def test_memory_grows_like_n_k_not_n_squared(tmp_path):
     import tracemalloc
     peaks, sizes = [], []

@@ -109,6 +109,7 @@ def test_fast_walk_cycle_keeps_the_right_poses(tmp_path):
     assert res.classifier.info["threshold_rule"].startswith("geometric mean")
 
 
+@pytest.mark.slow
 def test_slow_mouse_keeps_transitions_without_sliding_freezes(tmp_path):
     # The first 600 frames of the mouse, mirrored. Before issue 13: 35% of the
     # sprites had no transition and 12% of those kept were moving repeats.

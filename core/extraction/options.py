@@ -1,0 +1,216 @@
+"""What :func:`core.extraction.extract.extract` is asked to do, and what it did.
+
+:class:`ExtractOptions` holds every parameter (all recorded in the library's
+manifest) and checks them before any frame is read; :class:`ExtractResult` is
+the summary, with the camera model used and the frames dropped by reason.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import VideoSpritesError
+
+__all__ = ["ExtractOptions", "ExtractResult", "DROP_REASONS", "CAMERA_LABELS"]
+
+#: why a frame gives no sprite, as counted in the summary and the manifest
+DROP_REASONS = ("missing", "border", "cut", "merged", "still")
+
+#: the camera models as the summary names them
+CAMERA_LABELS = {"pinhole": "calibrated", "topdown": "top-down", "side": "side view"}
+
+
+@dataclass
+class ExtractOptions:
+    """Parameters of :func:`extract` (all recorded in the library's manifest).
+
+    Attributes
+    ----------
+    key : {"auto", "chroma", "difference", "alpha"}
+        Keying method; ``auto`` decides from the footage.
+    key_colour : (int, int, int) or None
+        RGB chroma-key colour; estimated from the footage when None.
+    mirror : bool
+        Add a mirrored copy of every sprite.
+    subjects : int
+        Number of subjects to track, each into its own library.
+    min_motion : float
+        Drop frames whose subject moves slower than this (metres per second).
+    min_area : int or None
+        Smallest subject in pixels (default: 0.02% of the frame, at least 20).
+    raster_height : int or None
+        Billboard raster height in pixels (default: the footage's own
+        resolution at the nearest sprite, at most 256).
+    samples : int
+        Frames sampled for the key, the background and the raster size.
+    softness : float
+        Width of the key's soft edge relative to the default.
+    shadow_min : float
+        Darkest background scaling still counted as shadow (difference key).
+    scale : float or None
+        Metres per pixel of an uncalibrated view (top-down or side); None:
+        from ``known_length`` or ``subject_height``, else 1 mm per pixel is
+        assumed (and the summary says so).
+    camera_model : {"auto", "topdown", "side"}
+        Uncalibrated model without a camera file; ``auto`` tells a level side
+        view (an upright subject whose feet stay on one row) from a view
+        from above, and says why.
+    known_length : float or None
+        A length in the footage, metres, between the pixels ``between``: sets
+        the scale.
+    between : (float, float, float, float) or None
+        ``x1, y1, x2, y2``: the two ends of ``known_length``, frame pixels.
+    subject_height : float or None
+        The subject's height, metres: sets a side view's scale (from its
+        median height in the sampled frames).
+    register : {"auto", "on", "off"}
+        Register frames to the background (a camera that moves): ``auto``
+        does when the footage shows the camera moving (registered pairs of
+        frames four apart, or a temporal median that does not explain the
+        frames); ``off`` keeps positions in the picture's frame and says so.
+    fps : float or None
+        Frame rate override (image sequences default to 30).
+    start, stop : int or None
+        Use only frames ``start <= i < stop`` of the footage.
+    smooth : float
+        Standard deviation, in frames, of the smoothing of each run's ground
+        track (0: positions exactly as measured).
+    turns : {1, 2, 4}
+        A view from above only: 4 adds copies of every sprite turned by 90,
+        180 and 270 degrees about its ground point, with its motion (2: the
+        half turn). Seen from straight above and lit from above, a turned
+        animal looks like the same animal heading another way, as a mirrored
+        one does (the paper's argument for mirroring), and footage that rarely
+        heads one way gets runs that do. Quarter turns make the raster square.
+    """
+
+    key: str = "auto"
+    key_colour: tuple = None
+    mirror: bool = False
+    subjects: int = 1
+    min_motion: float = 0.0
+    min_area: int = None
+    raster_height: int = None
+    samples: int = 40
+    softness: float = 1.0
+    shadow_min: float = 0.5
+    scale: float = None
+    camera_model: str = "auto"
+    known_length: float = None
+    between: tuple = None
+    subject_height: float = None
+    register: str = "auto"
+    fps: float = None
+    start: int = 0
+    stop: int = None
+    smooth: float = 6.0
+    turns: int = 1
+
+    def validate(self):
+        if self.key not in ("auto", "chroma", "difference", "alpha"):
+            raise VideoSpritesError(f"unknown key {self.key!r}; choose auto, chroma, difference or alpha")
+        if self.subjects < 1:
+            raise VideoSpritesError("subjects must be at least 1")
+        if self.min_motion < 0:
+            raise VideoSpritesError("min-motion must not be negative")
+        if self.raster_height is not None and not 16 <= self.raster_height <= 2048:
+            raise VideoSpritesError("raster height must be between 16 and 2048 pixels")
+        if self.samples < 5:
+            raise VideoSpritesError("samples must be at least 5")
+        if self.scale is not None and not (self.scale > 0 and np.isfinite(self.scale)):
+            raise VideoSpritesError("scale must be positive")
+        if self.camera_model not in ("auto", "topdown", "side"):
+            raise VideoSpritesError(f"unknown camera model {self.camera_model!r}; choose auto, topdown or side")
+        if self.register not in ("auto", "on", "off"):
+            raise VideoSpritesError(f"register must be auto, on or off (got {self.register!r})")
+        if (self.known_length is None) != (self.between is None):
+            raise VideoSpritesError("a known length needs both the length (metres) and the two pixels it lies "
+                                    "between (--known-length L --between X1,Y1,X2,Y2)")
+        if self.known_length is not None:
+            if not (self.known_length > 0 and np.isfinite(self.known_length)):
+                raise VideoSpritesError("known length must be a positive number of metres")
+            if len(self.between) != 4 or not all(np.isfinite(float(v)) for v in self.between):
+                raise VideoSpritesError("between must be four pixel coordinates X1,Y1,X2,Y2")
+            x1, y1, x2, y2 = (float(v) for v in self.between)
+            if np.hypot(x2 - x1, y2 - y1) < 2.0:
+                raise VideoSpritesError("the known length's two ends must be at least 2 pixels apart")
+        if self.subject_height is not None and not (self.subject_height > 0 and np.isfinite(self.subject_height)):
+            raise VideoSpritesError("subject height must be a positive number of metres")
+        given = [n for n, v in (("--scale", self.scale), ("--known-length", self.known_length),
+                                ("--subject-height", self.subject_height)) if v is not None]
+        if len(given) > 1:
+            raise VideoSpritesError(f"give one scale, not {' and '.join(given)}")
+        if self.subject_height is not None and self.camera_model == "topdown":
+            raise VideoSpritesError("a subject height sets the scale of a side view; seen from above, give "
+                                    "--known-length instead")
+        if self.smooth < 0:
+            raise VideoSpritesError("smooth must not be negative")
+        if self.turns not in (1, 2, 4):
+            raise VideoSpritesError(f"turns must be 1 (none), 2 (half turn) or 4 (quarter turns), got {self.turns}")
+        if self.turns > 1 and self.camera_model == "side":
+            raise VideoSpritesError("turned copies need a view from above; a side view's subject stands upright")
+        if self.start < 0 or (self.stop is not None and self.stop <= self.start):
+            raise VideoSpritesError(f"frame range {self.start}:{self.stop} is empty")
+        if self.key_colour is not None and (len(self.key_colour) != 3 or
+                                            not all(0 <= int(c) <= 255 for c in self.key_colour)):
+            raise VideoSpritesError("key colour must be three values from 0 to 255 (R,G,B)")
+
+
+@dataclass
+class ExtractResult:
+    """What :func:`extract` did.
+
+    ``camera_model`` names the camera model used, its scale and why (also in
+    the manifest as ``camera_model``); ``offsets`` maps each frame index to
+    the background's registered shift in pixels (a camera that moves; empty
+    otherwise).
+    """
+
+    libraries: list
+    key: str
+    key_reason: str
+    frames: int
+    kept: list
+    dropped: list
+    raster: dict
+    seconds: float
+    params: dict = field(default_factory=dict)
+    camera_model: dict = field(default_factory=dict)
+    offsets: dict = field(default_factory=dict, repr=False)
+
+    def camera_line(self):
+        """One line naming the camera model used, its scale and why (as the key is named)."""
+        cm = self.camera_model
+        if not cm:
+            return "camera: unknown"
+        text = f"camera: {CAMERA_LABELS.get(cm['model'], cm['model'])}"
+        if cm.get("metres_per_pixel") is not None:
+            text += f", {cm['metres_per_pixel'] * 1000:.3f} mm/px ({cm['scale_from']})"
+        if cm.get("floor_row") is not None:
+            text += f", floor at row {cm['floor_row']:.0f}"
+        text += f"; {cm['reason']}"
+        reg = cm.get("registered")
+        if reg:
+            text += (f"; registered to the moving background ({reg['motion']}, {reg['frames']} frames, "
+                     f"{reg['key_frames']} key frames, camera moved {reg['extent_px'][0]:.0f} x "
+                     f"{reg['extent_px'][1]:.0f} px)")
+        elif cm.get("moving"):
+            text += "; the camera moves and registration is off: positions follow the camera"
+        return text
+
+    @property
+    def copies(self):
+        """Sprites in a library per kept frame: turned and mirrored copies included."""
+        return int(self.params.get("turns", 1)) * (2 if self.params.get("mirror") else 1)
+
+    def summary(self):
+        """Human-readable lines."""
+        lines = [f"key: {self.key} ({self.key_reason})", self.camera_line(),
+                 f"frames read: {self.frames} in {self.seconds:.1f} s ({self.frames / max(self.seconds, 1e-9):.0f}/s)",
+                 f"raster: {self.raster['width']}x{self.raster['height']} px at "
+                 f"{self.raster['metres_per_pixel'] * 1000:.2f} mm/px"]
+        for path, kept, dropped in zip(self.libraries, self.kept, self.dropped):
+            why = ", ".join(f"{n} {r}" for r, n in dropped.items() if n) or "none"
+            copies = f" ({kept * self.copies} with turned and mirrored copies)" if self.copies > 1 else ""
+            lines.append(f"{path}: {kept} sprites{copies}; dropped: {why}")
+        return lines
