@@ -202,7 +202,6 @@ class PathTerm(Term):
             w0, w1 = self.spec.window
             lo = np.clip(w0 - batch.first, 0, batch.lengths)
             hi = np.clip(w1 - batch.first, 0, batch.lengths)
-        nseg = len(self.line.len)
         t = np.arange(width)
         if self.spec.window is None:
             act = batch.mask
@@ -210,60 +209,7 @@ class PathTerm(Term):
             act = (t[None, :] >= lo[:, None]) & (t[None, :] < hi[:, None])
         p = batch.p
         px, py = p[..., 0], p[..., 1]
-        if seg0 >= nseg - 1:
-            seg = np.full((c, width), seg0, np.int64)  # on the last segment: nothing to track
-        else:
-            # Rows that passed every segment so far, and only the steps from the
-            # earliest of their passing steps on: later segments get cheaper.
-            # Nearly every row passes the next segment within a few steps of the
-            # last: those steps are searched first, the rest only for rows not found there.
-            tau = lo.copy()
-            rows = np.arange(c)
-            inc = np.zeros((c, width + 1), np.int64)
-            ux, uy, end = self.line.u[:, 0], self.line.u[:, 1], self.line.end
-            # ufunc reductions called directly: the ndarray methods' Python wrappers
-            # cost as much as the work on these small arrays.
-            any_, lo_, hi_ = np.logical_or.reduce, np.minimum.reduce, np.maximum.reduce
-            # Steps where every row is inside its window need no window test.
-            all_in = (int(hi_(lo)), int(lo_(hi)))
-            for j in range(seg0, nseg - 1):
-                tr = tau[rows]
-                c0 = int(lo_(tr))
-                if c0 >= width:
-                    break
-                top = int(hi_(tr))
-                c1 = min(top + _TRACK_AHEAD, width)
-                inside = all_in[0] <= c0 and c1 <= all_in[1]
-                if rows.size == c:
-                    ok = px[:, c0:c1] * ux[j] + py[:, c0:c1] * uy[j] >= end[j]
-                    if not inside:
-                        ok &= act[:, c0:c1]
-                else:
-                    ok = px[rows, c0:c1] * ux[j] + py[rows, c0:c1] * uy[j] >= end[j]
-                    if not inside:
-                        ok &= act[rows, c0:c1]
-                if top > c0:  # rows in step need no test of their own start
-                    ok &= t[None, c0:c1] >= tr[:, None]
-                hit = any_(ok, axis=1)
-                first = ok.argmax(axis=1) + c0
-                found = np.count_nonzero(hit)
-                if c1 < width and found < hit.size:
-                    miss = np.nonzero(~hit)[0]
-                    rm = rows[miss]
-                    late = px[rm, c1:] * ux[j] + py[rm, c1:] * uy[j] >= end[j]
-                    late &= act[rm, c1:]
-                    hit[miss] = any_(late, axis=1)
-                    first[miss] = late.argmax(axis=1) + c1
-                    found = np.count_nonzero(hit)
-                if not found:
-                    break
-                if found < hit.size:
-                    rows = rows[hit]
-                    first = first[hit]
-                tau[rows] = first
-                inc[rows, first] += 1
-            seg = np.cumsum(inc[:, :width], axis=1)
-            seg += seg0
+        seg = self._segments(px, py, act, lo, hi, seg0)
         f = np.where(batch.mask, batch.seqs, 0)
         da = np.abs(wrap_angle(self.heading[f] - self.line.ang[seg]))
         # A still sprite has no direction of motion, so no angle cost.
@@ -287,6 +233,66 @@ class PathTerm(Term):
         # A partial batch (beam search) is charged the path still left at its last
         # step: that is what tells a beam that standing still gets it nowhere.
         return ang, dist, seg, remaining
+
+    def _segments(self, px, py, act, lo, hi, seg0):
+        """The segment each step follows (C, W), for positions ``px``, ``py`` and steps ``act`` in the window."""
+        c, width = px.shape
+        nseg = len(self.line.len)
+        t = np.arange(width)
+        if seg0 >= nseg - 1:
+            return np.full((c, width), seg0, np.int64)  # on the last segment: nothing to track
+        # Rows that passed every segment so far, and only the steps from the
+        # earliest of their passing steps on: later segments get cheaper.
+        # Nearly every row passes the next segment within a few steps of the
+        # last: those steps are searched first, the rest only for rows not found there.
+        tau = lo.copy()
+        rows = np.arange(c)
+        inc = np.zeros((c, width + 1), np.int64)
+        ux, uy, end = self.line.u[:, 0], self.line.u[:, 1], self.line.end
+        # ufunc reductions called directly: the ndarray methods' Python wrappers
+        # cost as much as the work on these small arrays.
+        any_, lo_, hi_ = np.logical_or.reduce, np.minimum.reduce, np.maximum.reduce
+        # Steps where every row is inside its window need no window test.
+        all_in = (int(hi_(lo)), int(lo_(hi)))
+        for j in range(seg0, nseg - 1):
+            tr = tau[rows]
+            c0 = int(lo_(tr))
+            if c0 >= width:
+                break
+            top = int(hi_(tr))
+            c1 = min(top + _TRACK_AHEAD, width)
+            inside = all_in[0] <= c0 and c1 <= all_in[1]
+            if rows.size == c:
+                ok = px[:, c0:c1] * ux[j] + py[:, c0:c1] * uy[j] >= end[j]
+                if not inside:
+                    ok &= act[:, c0:c1]
+            else:
+                ok = px[rows, c0:c1] * ux[j] + py[rows, c0:c1] * uy[j] >= end[j]
+                if not inside:
+                    ok &= act[rows, c0:c1]
+            if top > c0:  # rows in step need no test of their own start
+                ok &= t[None, c0:c1] >= tr[:, None]
+            hit = any_(ok, axis=1)
+            first = ok.argmax(axis=1) + c0
+            found = np.count_nonzero(hit)
+            if c1 < width and found < hit.size:
+                miss = np.nonzero(~hit)[0]
+                rm = rows[miss]
+                late = px[rm, c1:] * ux[j] + py[rm, c1:] * uy[j] >= end[j]
+                late &= act[rm, c1:]
+                hit[miss] = any_(late, axis=1)
+                first[miss] = late.argmax(axis=1) + c1
+                found = np.count_nonzero(hit)
+            if not found:
+                break
+            if found < hit.size:
+                rows = rows[hit]
+                first = first[hit]
+            tau[rows] = first
+            inc[rows, first] += 1
+        seg = np.cumsum(inc[:, :width], axis=1)
+        seg += seg0
+        return seg
 
     def _eval(self, a, batch, cache):
         # frame_costs and final_cost of one batch share one walk.

@@ -65,24 +65,7 @@ class Footage:
             for i in range(start, len(self._files), step):
                 yield i, self._read_image(i)
             return
-        cap = cv2.VideoCapture(self.path)
-        if not cap.isOpened():
-            raise VideoSpritesError(f"{self.path}: cannot be opened for reading")
-        try:
-            i = 0
-            while True:
-                if i < start or (i - start) % step:
-                    if not cap.grab():
-                        break
-                    i += 1
-                    continue
-                ok, frame = cap.read()
-                if not ok:
-                    break
-                yield i, self._check_frame(frame, i)
-                i += 1
-        finally:
-            cap.release()
+        yield from self._decode(lambda i: i >= start and (i - start) % step == 0)
 
     def frames_at(self, indices):
         """Yield ``(index, frame)`` for the given frame indices, in increasing order.
@@ -98,13 +81,21 @@ class Footage:
                 if i < len(self._files):
                     yield i, self._read_image(i)
             return
+        keep = set(wanted)
+        yield from self._decode(keep.__contains__, last=wanted[-1])
+
+    def _decode(self, keep, last=None):
+        """Yield ``(index, frame)`` of a video's frames for which ``keep(index)``, up to ``last``.
+
+        The frames between are grabbed, not decoded into images.
+        """
         cap = cv2.VideoCapture(self.path)
         if not cap.isOpened():
             raise VideoSpritesError(f"{self.path}: cannot be opened for reading")
         try:
-            i, k = 0, 0
-            while k < len(wanted):
-                if i < wanted[k]:
+            i = 0
+            while last is None or i <= last:
+                if not keep(i):
                     if not cap.grab():
                         break
                     i += 1
@@ -114,7 +105,6 @@ class Footage:
                     break
                 yield i, self._check_frame(frame, i)
                 i += 1
-                k += 1
         finally:
             cap.release()
 

@@ -162,65 +162,34 @@ class LibraryWriter:
             key's temporal median is), saved as ``background.png`` with the library.
         """
         n = len(self._frame)
-        frames = np.asarray(self._frame, np.int64)
-        ground = np.asarray(self._ground, np.float64).reshape(n, 2)
-        size = np.asarray(self._size, np.float32).reshape(n, 2)
-        brk = np.asarray(self._breaks, bool)
-        succ = np.full(n, -1, np.int64)
-        if n > 1:
-            cont = (frames[1:] == frames[:-1] + 1) & ~brk[1:]
-            succ[:-1][cont] = np.arange(1, n)[cont]
-        has = succ >= 0
-        track = ground.copy()
-        if smooth > 0 and n > 1:
-            ends = np.nonzero(~has)[0] + 1  # runs are contiguous: sprites arrive in frame order
-            for a, b in zip(np.r_[0, ends[:-1]], ends):
-                if b - a > 1:
-                    track[a:b] = _smooth_track(ground[a:b], smooth)
-        disp = np.zeros((n, 2))
-        disp[has] = track[succ[has]] - track[has]
-        # The last sprite of a run has no successor; it keeps its predecessor's
-        # motion so that playing it does not stop the actor dead.
-        pred = predecessors(succ)
-        tail = ~has & (pred >= 0)
-        disp[tail] = disp[pred[tail]]
         turns = int(turns)
         if turns not in (1, 2, 4):
             raise ValueError(f"turns must be 1, 2 or 4, got {turns}")
         if turns == 4 and self.raster["width"] != self.raster["height"]:
             raise ValueError("quarter turns need a square raster, got "
                              f"{self.raster['width']}x{self.raster['height']}")
+        frames = np.asarray(self._frame, np.int64)
+        ground = np.asarray(self._ground, np.float64).reshape(n, 2)
+        succ, disp = _runs_and_motion(frames, ground, np.asarray(self._breaks, bool), smooth)
+        cols = {"ground": ground, "displacement": disp, "size": np.asarray(self._size, np.float32).reshape(n, 2),
+                "source_frame": frames, "successor": succ}
         right = np.asarray(camera_right, float)
         right = right if right.ndim == 1 else right.reshape(n, 2)
         if turns > 1 and n:
             self._append_turned(n, turns)
-            centre = (ground.min(axis=0) + ground.max(axis=0)) / 2
-            angles = 2 * np.pi * np.arange(turns) / turns
-            rot = np.stack([np.stack([np.cos(angles), -np.sin(angles)], -1),
-                            np.stack([np.sin(angles), np.cos(angles)], -1)], -2)   # (turns, 2, 2)
-            disp = np.concatenate([disp @ r.T for r in rot])
-            ground = np.concatenate([(ground - centre) @ r.T + centre for r in rot])
-            size = np.concatenate([size if k % 2 == 0 or turns == 2 else size[:, ::-1] for k in range(turns)])
-            frames = np.tile(frames, turns)
-            succ = np.concatenate([np.where(succ >= 0, succ + k * n, -1) for k in range(turns)])
+            cols = _turned(cols, turns)
             right = right if right.ndim == 1 else np.tile(right, (turns, 1))
-        m = len(frames)
-        mirrored = np.zeros(m, bool)
+        m = len(cols["source_frame"])
+        cols["mirrored"] = np.zeros(m, bool)
         if mirror and m:
             self._append_mirrored(m)
-            disp = np.concatenate([disp, mirror_displacement(disp, right)])
-            ground = np.concatenate([ground, ground])
-            size = np.concatenate([size, size])
-            frames = np.concatenate([frames, frames])
-            succ = np.concatenate([succ, np.where(succ >= 0, succ + m, -1)])
-            mirrored = np.concatenate([mirrored, np.ones(m, bool)])
+            cols = _mirrored(cols, right)
         self._rgba.close()
         self._shadow.close()
-        total = len(frames)
         arrays = {
-            "ground": ground.astype(np.float32), "displacement": disp.astype(np.float32),
-            "size": size.astype(np.float32), "mirrored": mirrored,
-            "source_frame": frames.astype(np.int32), "successor": succ.astype(np.int32),
+            "ground": cols["ground"].astype(np.float32), "displacement": cols["displacement"].astype(np.float32),
+            "size": cols["size"].astype(np.float32), "mirrored": cols["mirrored"],
+            "source_frame": cols["source_frame"].astype(np.int32), "successor": cols["successor"].astype(np.int32),
         }
         for name, arr in arrays.items():
             np.save(os.path.join(self.tmp, name + ".npy"), arr, allow_pickle=False)
@@ -231,12 +200,9 @@ class LibraryWriter:
                 full[k] = v + ([i + m for i in v] if mirror else [])
             save_tags(self.tmp, full)
         if background is not None:
-            plate = np.clip(np.asarray(background, np.float32) + 0.5, 0, 255).astype(np.uint8) \
-                if np.asarray(background).dtype != np.uint8 else np.asarray(background)
-            if not cv2.imwrite(os.path.join(self.tmp, BACKGROUND_PNG), plate):
-                raise OSError(f"writing {BACKGROUND_PNG} in {self.tmp} failed")
+            _save_plate(self.tmp, background)
         manifest = {
-            "format": FORMAT, "version": FORMAT_VERSION, "count": int(total),
+            "format": FORMAT, "version": FORMAT_VERSION, "count": int(len(arrays["successor"])),
             "count_original": int(n), "mirrored": bool(mirror and n), "turns": turns if n else 1,
             "fps": self.fps, "raster": self.raster, "source": self.source,
             "params": self.params, "camera": self.camera,
@@ -293,3 +259,66 @@ def _smooth_track(track, sigma):
     tail = 2 * track[-1] - track[-2:-2 - pad:-1]
     out = gaussian_filter1d(np.concatenate([head, track, tail]), sigma, axis=0, mode="nearest")
     return out[pad:pad + n]
+
+
+def _runs_and_motion(frames, ground, breaks, smooth):
+    """``(successor, displacement)`` of sprites that arrived in frame order.
+
+    A sprite's successor is the next one when it is the next frame of the same
+    run; its displacement is the step of the (optionally smoothed) ground track
+    to it. The last sprite of a run has no successor; it keeps its
+    predecessor's motion so that playing it does not stop the actor dead.
+    """
+    n = len(frames)
+    succ = np.full(n, -1, np.int64)
+    if n > 1:
+        cont = (frames[1:] == frames[:-1] + 1) & ~breaks[1:]
+        succ[:-1][cont] = np.arange(1, n)[cont]
+    has = succ >= 0
+    track = ground.copy()
+    if smooth > 0 and n > 1:
+        ends = np.nonzero(~has)[0] + 1  # runs are contiguous: sprites arrive in frame order
+        for a, b in zip(np.r_[0, ends[:-1]], ends):
+            if b - a > 1:
+                track[a:b] = _smooth_track(ground[a:b], smooth)
+    disp = np.zeros((n, 2))
+    disp[has] = track[succ[has]] - track[has]
+    pred = predecessors(succ)
+    tail = ~has & (pred >= 0)
+    disp[tail] = disp[pred[tail]]
+    return succ, disp
+
+
+def _turned(cols, turns):
+    """Per-sprite columns for ``turns`` copies, turned about the centre of the ground positions' box."""
+    n = len(cols["source_frame"])
+    ground, size, succ = cols["ground"], cols["size"], cols["successor"]
+    centre = (ground.min(axis=0) + ground.max(axis=0)) / 2
+    angles = 2 * np.pi * np.arange(turns) / turns
+    rot = np.stack([np.stack([np.cos(angles), -np.sin(angles)], -1),
+                    np.stack([np.sin(angles), np.cos(angles)], -1)], -2)   # (turns, 2, 2)
+    return {"displacement": np.concatenate([cols["displacement"] @ r.T for r in rot]),
+            "ground": np.concatenate([(ground - centre) @ r.T + centre for r in rot]),
+            "size": np.concatenate([size if k % 2 == 0 or turns == 2 else size[:, ::-1] for k in range(turns)]),
+            "source_frame": np.tile(cols["source_frame"], turns),
+            "successor": np.concatenate([np.where(succ >= 0, succ + k * n, -1) for k in range(turns)])}
+
+
+def _mirrored(cols, right):
+    """Per-sprite columns with a mirrored copy of every sprite appended."""
+    m = len(cols["source_frame"])
+    succ = cols["successor"]
+    return {"displacement": np.concatenate([cols["displacement"], mirror_displacement(cols["displacement"], right)]),
+            "ground": np.concatenate([cols["ground"], cols["ground"]]),
+            "size": np.concatenate([cols["size"], cols["size"]]),
+            "source_frame": np.concatenate([cols["source_frame"], cols["source_frame"]]),
+            "successor": np.concatenate([succ, np.where(succ >= 0, succ + m, -1)]),
+            "mirrored": np.concatenate([cols["mirrored"], np.ones(m, bool)])}
+
+
+def _save_plate(folder, background):
+    """The footage's background plate as ``background.png`` (uint8, or float in 0..255 rounded)."""
+    plate = np.clip(np.asarray(background, np.float32) + 0.5, 0, 255).astype(np.uint8) \
+        if np.asarray(background).dtype != np.uint8 else np.asarray(background)
+    if not cv2.imwrite(os.path.join(folder, BACKGROUND_PNG), plate):
+        raise OSError(f"writing {BACKGROUND_PNG} in {folder} failed")

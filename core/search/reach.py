@@ -132,39 +132,53 @@ def reach_search(model, a, width=400, cancel=None, progress=None, return_cost=Fa
         nseg_ = seg[par]
         # Binned where the step takes it: the arc on, along the segment walked.
         narc = (arc + line.along(disp[S], seg))[par]
-        # Merge: one state per (sprite, cell), the cheaper.
-        q = np.floor(np_ / (_CELL * tol)).astype(np.int64)
-        key = np.stack([ns, q[:, 0], q[:, 1]], 1)
-        order = np.lexsort((nc, key[:, 2], key[:, 1], key[:, 0]))
-        ks = key[order]
-        first = np.ones(len(order), bool)
-        first[1:] = np.any(ks[1:] != ks[:-1], axis=1)
-        cand = order[first]
-        # Keep the best `width` per bin along the path.
-        b = np.floor(narc[cand] / (_BIN * tol)).astype(np.int64)
-        # Within a bin the one further on ranks as if a frame at the tolerance bought each
-        # tolerance of the way: a sprite standing at the start does not crowd out the walkers.
-        o2 = np.lexsort((nc[cand] - ps.distance_strength * tol * narc[cand], b))
-        bs = b[o2]
-        starts = np.r_[0, np.flatnonzero(bs[1:] != bs[:-1]) + 1]
-        rank = np.arange(len(bs)) - np.repeat(starts, np.diff(np.r_[starts, len(bs)]))
-        cand = cand[o2[rank < width]]
+        cand = _keep(ns, np_, nc, narc, tol, ps.distance_strength, width)
         steps.append((par[cand], S))
         S, P, seg, cost, since = ns[cand], np_[cand], nseg_[cand], nc[cand], nsince[cand]
         if len(S) == 0:
             break
     if not reached:
         return (None, np.inf) if return_cost else None
-    finals = reached
-    seqs = np.full((len(finals), max(r[0] for r in finals) + 1), -1, np.int64)
-    lengths = np.array([r[0] + 1 for r in finals], np.int64)
-    for row, (t, k, _) in enumerate(finals):
-        # steps[u] = (parent in step u of each state kept for step u + 1, sprites of step u's states)
-        seqs[row, t] = S[k] if t == len(steps) else steps[t][1][k]
-        for u in range(t, 0, -1):
-            k = steps[u - 1][0][k]
-            seqs[row, u - 1] = steps[u - 1][1][k]
+    seqs, lengths = _backtrack(steps, S, reached)
     full = model.actor_costs(a, Batch(m, seqs, lengths))
     i = int(np.argmin(full))
     seq = seqs[i, :lengths[i]].copy()
-    return (seq, finals[i][2]) if return_cost else seq
+    return (seq, reached[i][2]) if return_cost else seq
+
+
+def _keep(sprites, p, cost, arc, tol, distance_strength, width):
+    """Indices of the states kept for the next step: one per (sprite, cell), the best ``width`` per path bin."""
+    # Merge: one state per (sprite, cell), the cheaper.
+    q = np.floor(p / (_CELL * tol)).astype(np.int64)
+    key = np.stack([sprites, q[:, 0], q[:, 1]], 1)
+    order = np.lexsort((cost, key[:, 2], key[:, 1], key[:, 0]))
+    ks = key[order]
+    first = np.ones(len(order), bool)
+    first[1:] = np.any(ks[1:] != ks[:-1], axis=1)
+    cand = order[first]
+    # Keep the best `width` per bin along the path.
+    b = np.floor(arc[cand] / (_BIN * tol)).astype(np.int64)
+    # Within a bin the one further on ranks as if a frame at the tolerance bought each
+    # tolerance of the way: a sprite standing at the start does not crowd out the walkers.
+    o2 = np.lexsort((cost[cand] - distance_strength * tol * arc[cand], b))
+    bs = b[o2]
+    starts = np.r_[0, np.flatnonzero(bs[1:] != bs[:-1]) + 1]
+    rank = np.arange(len(bs)) - np.repeat(starts, np.diff(np.r_[starts, len(bs)]))
+    return cand[o2[rank < width]]
+
+
+def _backtrack(steps, last, finals):
+    """The sequences (padded rows, lengths) of the states ``finals`` = ``(step, state, cost)``.
+
+    ``steps[u]`` holds, for step ``u``, the parent of each state kept for step
+    ``u + 1`` and the sprites of step ``u``'s states; ``last`` the sprites of
+    the final step's states.
+    """
+    seqs = np.full((len(finals), max(r[0] for r in finals) + 1), -1, np.int64)
+    lengths = np.array([r[0] + 1 for r in finals], np.int64)
+    for row, (t, k, _) in enumerate(finals):
+        seqs[row, t] = last[k] if t == len(steps) else steps[t][1][k]
+        for u in range(t, 0, -1):
+            k = steps[u - 1][0][k]
+            seqs[row, u - 1] = steps[u - 1][1][k]
+    return seqs, lengths

@@ -396,52 +396,31 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
     if n < 2:
         raise VideoSpritesError(f"sprite library {lib.path} holds {n} sprite(s); transitions need at least 2")
     successor = np.asarray(lib.successor, np.int64)
-    label_source, labels_ignored = None, None
-    if labels is not None and not isinstance(labels, np.ndarray):
-        label_source = os.fspath(labels)
-        labels = read_labels(label_source, n)
-    if labels is not None and labels_optional:
-        ok = np.asarray(labels, np.int64).reshape(-1, 3)[:, 2].astype(bool)
-        if ok.sum() < 2 or (~ok).sum() < 2:
-            labels_ignored = (f"{label_source or 'labels'}: {int(ok.sum())} acceptable and {int((~ok).sum())} "
-                              "unacceptable pairs, 2 of each needed; learned from the footage instead")
-            labels, label_source = None, None
-    seconds = {}
-
-    def stage(lo, hi):
-        return None if progress is None else (lambda f, m="": progress(lo + (hi - lo) * f, m))
-
-    t = time.perf_counter()
-    feats = compute_features(lib, small=small, align=align, progress=stage(0.0, 0.3), cancel=cancel)
-    seconds["features"] = time.perf_counter() - t
+    labels, label_source, labels_ignored = _labels(labels, labels_optional, n)
+    run = _Pipeline(progress, cancel)
+    feats = run.stage("features", compute_features, lib, small=small, align=align, progress=run.bar(0.0, 0.3),
+                      cancel=cancel)
     check_cancel(cancel)
-    t = time.perf_counter()
     report(progress, 0.3, "training")
     if labels is None:
-        clf = train_default(feats, successor, strictness, seed, n_train, stage1_recall)
+        clf = run.stage("training", train_default, feats, successor, strictness, seed, n_train, stage1_recall)
     else:
-        clf = train_from_labels(feats, labels, successor, strictness, seed, n_train, stage1_recall,
-                                source=label_source or "labels")
-    seconds["training"] = time.perf_counter() - t
-    t = time.perf_counter()
-    a, b, capped = stage1_candidates(feats, clf.stage1, max_candidates, progress=stage(0.35, 0.5), cancel=cancel)
-    seconds["stage1"] = time.perf_counter() - t
-    t = time.perf_counter()
-    d, kept = stage2_differences(feats, clf, a, b, progress=stage(0.5, 0.9), cancel=cancel)
-    seconds["stage2"] = time.perf_counter() - t
+        clf = run.stage("training", train_from_labels, feats, labels, successor, strictness, seed, n_train,
+                        stage1_recall, source=label_source or "labels")
+    a, b, capped = run.stage("stage1", stage1_candidates, feats, clf.stage1, max_candidates,
+                             progress=run.bar(0.35, 0.5), cancel=cancel)
+    d, kept = run.stage("stage2", stage2_differences, feats, clf, a, b, progress=run.bar(0.5, 0.9), cancel=cancel)
     check_cancel(cancel)
-    t = time.perf_counter()
     report(progress, 0.9, "equation 1")
-    costs = transition_costs(successor, a[kept], b[kept], d[kept])
-    costs, dropped_repeats = drop_moving_repeats(costs, lib.displacement)
-    seconds["costs"] = time.perf_counter() - t
+    costs, dropped_repeats = run.stage("costs", lambda: drop_moving_repeats(
+        transition_costs(successor, a[kept], b[kept], d[kept]), lib.displacement))
     considered = n * (n - 1) // 2
     stats = {"sprites": int(n), "pairs_considered": int(considered), "stage1_passed": int(len(a)),
              "stage1_rejection_ratio": float(1.0 - len(a) / considered),
              "stage1_capped_sprites": int(capped), "stage2_kept": int(kept.sum()),
              "moving_repeats_dropped": int(dropped_repeats)}
     stats.update(transition_stats(costs, successor))
-    stats["seconds"] = {k: round(v, 4) for k, v in seconds.items()}
+    stats["seconds"] = {k: round(v, 4) for k, v in run.seconds.items()}
     info = {"classifier": clf.to_json(), "stats": stats,
             "params": {"strictness": float(strictness), "seed": int(seed), "small_raster": list(feats.small_shape),
                        "align": align,
@@ -453,12 +432,43 @@ def find_transitions(library, labels=None, strictness=1.0, seed=0, small=16, max
     if stats["transitions"] == 0:
         raise VideoSpritesError(f"{NO_TRANSITIONS} (library {lib.path}, strictness {strictness:g}; "
                                 "nothing was written)")
-    written = False
     if write:
         check_cancel(cancel)
         report(progress, 0.95, "writing")
         save_transitions(lib.path, costs, info)
         write_structure_png(lib.path, costs, successor, len(lib) // 2 if lib.manifest.get("mirrored") else None)
-        written = True
     report(progress, 1.0, "done")
-    return TransitionResult(costs, clf, stats, info, written)
+    return TransitionResult(costs, clf, stats, info, bool(write))
+
+
+def _labels(labels, labels_optional, n):
+    """``(labels or None, their file or None, why they were ignored or None)``."""
+    label_source, labels_ignored = None, None
+    if labels is not None and not isinstance(labels, np.ndarray):
+        label_source = os.fspath(labels)
+        labels = read_labels(label_source, n)
+    if labels is not None and labels_optional:
+        ok = np.asarray(labels, np.int64).reshape(-1, 3)[:, 2].astype(bool)
+        if ok.sum() < 2 or (~ok).sum() < 2:
+            labels_ignored = (f"{label_source or 'labels'}: {int(ok.sum())} acceptable and {int((~ok).sum())} "
+                              "unacceptable pairs, 2 of each needed; learned from the footage instead")
+            labels, label_source = None, None
+    return labels, label_source, labels_ignored
+
+
+class _Pipeline:
+    """The stages of :func:`find_transitions`, each timed, on shares of one progress bar."""
+
+    def __init__(self, progress, cancel):
+        self.progress, self.cancel = progress, cancel
+        self.seconds = {}
+
+    def bar(self, lo, hi):
+        progress = self.progress
+        return None if progress is None else (lambda f, m="": progress(lo + (hi - lo) * f, m))
+
+    def stage(self, name, fn, *args, **kwargs):
+        t = time.perf_counter()
+        out = fn(*args, **kwargs)
+        self.seconds[name] = time.perf_counter() - t
+        return out

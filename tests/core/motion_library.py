@@ -18,12 +18,37 @@ from core.io.library import load_library
 from core.io.library_writer import LibraryWriter
 from core.io.transition_store import save_transitions
 
-__all__ = ["make_motion_library", "WALK_SPEED", "RUN_SPEED", "circle", "scene_a", "scene_b", "scene_c", "scene_d",
+__all__ = ["make_tiny_library", "make_motion_library", "WALK_SPEED", "RUN_SPEED", "circle", "scene_a", "scene_b", "scene_c", "scene_d",
            "scene_e", "scene_f", "solve_scene"]
 
 WALK_SPEED = 0.3   # m/s
 RUN_SPEED = 0.75   # m/s
 _RASTER = {"width": 4, "height": 4, "metres_per_pixel": 0.02, "ground_row": 3}
+
+
+def make_tiny_library(path, extra_transitions, tags=None):
+    """A 25-sprite library of three runs, for costs worked out by hand.
+
+    Run 0: 10 sprites going +x at 1 cm/frame; run 1: 10 going +y at 2 cm/frame;
+    run 2: 5 standing. Transitions: every natural successor at cost 0, plus
+    ``extra_transitions`` ``(i, j, cost)``.
+    """
+    raster = {"width": 4, "height": 4, "metres_per_pixel": 0.02, "ground_row": 3}
+    blank, shadow = np.zeros((4, 4, 4), np.uint8), np.zeros((4, 4), np.uint8)
+    grounds = [(0.01 * k, 0.0) for k in range(10)] + [(0.0, 0.02 * k) for k in range(10)] + [(0.0, 0.0)] * 5
+    with LibraryWriter(path, raster, 30.0, {"path": "tiny"}, {}) as w:
+        for i, g in enumerate(grounds):
+            w.add(blank, shadow, g, (0.05, 0.05), i + 100 * (i // 10), new_run=i in (10, 20))
+        w.finish(mirror=False, tags=tags)
+    lib = load_library(path)
+    rows, cols, vals = [], [], []
+    for i in range(25):
+        if lib.successor[i] >= 0:
+            rows.append(i), cols.append(int(lib.successor[i])), vals.append(0.0)
+    for i, j, c in extra_transitions:
+        rows.append(i), cols.append(j), vals.append(c)
+    save_transitions(path, sp.csr_matrix((vals, (rows, cols)), shape=(25, 25)), {"test": True})
+    return load_library(path)
 
 
 def _run_motion(rng, n, fps, stand_tagged):

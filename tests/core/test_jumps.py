@@ -7,7 +7,6 @@ import time
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 from numpy.testing import assert_allclose
 
 from core.costs.footage import footage_motion
@@ -16,40 +15,23 @@ from core.costs.path import path_tightest_turn
 from core.costs.smoothness import jump_spacing, jump_stats, typical_jump_cost
 from core.costs.state import Batch
 from core.errors import Cancelled, VideoSpritesError
-from core.io.library import load_library
-from core.io.library_writer import LibraryWriter
 from core.search.moves import ApproxPaths, candidates, grow_search, part_batch, pick_move, random_sequence
 from core.search.shortest_paths import TransitionGraph, load_or_compute_paths
 from core.io.solution_file import Solution
 from core.search.solve import solution_dict, solution_from_result, solve_animation
 from core.spec.parse import parse_spec
-from core.io.transition_store import load_transitions, save_transitions
+from core.io.transition_store import load_transitions
 
-from motion_library import circle
+from motion_library import circle, make_tiny_library
 
-RASTER = {"width": 4, "height": 4, "metres_per_pixel": 0.02, "ground_row": 3}
 
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    """Run 0: 10 sprites going +x at 1 cm/frame; run 1: 10 going +y; run 2: 5 standing; 2 moving repeats."""
-    path = str(tmp_path_factory.mktemp("jumps") / "lib")
-    blank, shadow = np.zeros((4, 4, 4), np.uint8), np.zeros((4, 4), np.uint8)
-    grounds = [(0.01 * k, 0.0) for k in range(10)] + [(0.0, 0.02 * k) for k in range(10)] + [(0.0, 0.0)] * 5
-    with LibraryWriter(path, RASTER, 30.0, {"path": "tiny"}, {}) as w:
-        for i, g in enumerate(grounds):
-            w.add(blank, shadow, g, (0.05, 0.05), i + 100 * (i // 10), new_run=i in (10, 20))
-        w.finish(mirror=False)
-    lib = load_library(path)
-    rows, cols, vals = [], [], []
-    for i in range(25):
-        if lib.successor[i] >= 0:
-            rows.append(i), cols.append(int(lib.successor[i])), vals.append(0.0)
-    for i, j, c in [(4, 15, 0.5), (9, 0, 0.2), (19, 10, 0.2), (6, 20, 0.3), (24, 7, 0.4), (24, 20, 0.1),
-                    (3, 3, 0.05), (22, 22, 0.05)]:
-        rows.append(i), cols.append(j), vals.append(c)
-    save_transitions(path, sp.csr_matrix((vals, (rows, cols)), shape=(25, 25)), {"test": True})
-    return load_library(path)
+    """The tiny library with two moving repeats (3 -> 3 and 22 -> 22)."""
+    return make_tiny_library(str(tmp_path_factory.mktemp("jumps") / "lib"),
+                             [(4, 15, 0.5), (9, 0, 0.2), (19, 10, 0.2), (6, 20, 0.3), (24, 7, 0.4), (24, 20, 0.1),
+                              (3, 3, 0.05), (22, 22, 0.05)])
 
 
 def _model(lib, fixed="start", length=12):

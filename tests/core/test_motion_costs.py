@@ -4,47 +4,29 @@ import os
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 from numpy.testing import assert_allclose, assert_array_equal
 
 from core.costs.collision import _DIRECT_MEMBERS
 from core.costs.model import CostModel
 from core.costs.path import polyline_distance
 from core.costs.state import Batch
-from core.io.library import load_library
-from core.io.library_writer import LibraryWriter
 from core.costs.motion import held_index, positions, step_frames
 from core.search.moves import (ApproxPaths, candidates, part_batch, pick_move, random_sequence, siblings,
                                stack_pieces)
 from core.search.shortest_paths import TransitionGraph, load_or_compute_paths
 from core.spec.parse import parse_spec
-from core.io.transition_store import load_transitions, save_transitions
+from core.io.transition_store import load_transitions
 
-from motion_library import make_motion_library
+from motion_library import make_motion_library, make_tiny_library
 
-RASTER = {"width": 4, "height": 4, "metres_per_pixel": 0.02, "ground_row": 3}
 
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    """Run 0: 10 sprites going +x at 1 cm/frame; run 1: 10 going +y at 2 cm/frame; run 2: 5 standing."""
-    path = str(tmp_path_factory.mktemp("tiny") / "lib")
-    blank, shadow = np.zeros((4, 4, 4), np.uint8), np.zeros((4, 4), np.uint8)
-    grounds = [(0.01 * k, 0.0) for k in range(10)] + [(0.0, 0.02 * k) for k in range(10)] + [(0.0, 0.0)] * 5
-    with LibraryWriter(path, RASTER, 30.0, {"path": "tiny"}, {}) as w:
-        for i, g in enumerate(grounds):
-            w.add(blank, shadow, g, (0.05, 0.05), i + 100 * (i // 10), new_run=i in (10, 20))
-        w.finish(mirror=False, tags={"standing": [20, 21, 22, 23, 24]})
-    lib = load_library(path)
-    succ = lib.successor
-    rows, cols, vals = [], [], []
-    for i in range(25):
-        if succ[i] >= 0:
-            rows.append(i), cols.append(int(succ[i])), vals.append(0.0)
-    for i, j, c in [(4, 15, 0.5), (9, 0, 0.2), (19, 10, 0.2), (6, 20, 0.3), (24, 7, 0.4), (24, 20, 0.1)]:
-        rows.append(i), cols.append(j), vals.append(c)
-    save_transitions(path, sp.csr_matrix((vals, (rows, cols)), shape=(25, 25)), {"test": True})
-    return load_library(path)
+    """The tiny library, its standing run tagged."""
+    return make_tiny_library(str(tmp_path_factory.mktemp("tiny") / "lib"),
+                             [(4, 15, 0.5), (9, 0, 0.2), (19, 10, 0.2), (6, 20, 0.3), (24, 7, 0.4), (24, 20, 0.1)],
+                             tags={"standing": [20, 21, 22, 23, 24]})
 
 
 def model_for(lib, data):
