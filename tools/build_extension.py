@@ -7,9 +7,13 @@ One zip per platform in ``dist/``, made by Blender's own extension builder
     ./dev build                          # every platform in blender_manifest.toml
     ./dev build --platform linux-x64     # just one (repeatable)
     ./dev build --output-dir /tmp/zips
+    ./dev build --fetch-wheels           # only download the missing wheels, build nothing
 
 The wheels named in the manifest are fetched with ``pip download`` into
-``wheels/`` (kept out of git) the first time and reused afterwards. Because
+``wheels/`` (kept out of git) the first time and reused afterwards. Fetching
+is a step of its own (``fetch_wheels``, ``--fetch-wheels``): ``build()`` never
+touches the network and names the missing wheels instead, so the test session
+builds offline; the command line fetches before it builds. Because
 Blender's builder wants every listed wheel to exist and builds every listed
 platform, the add-on is staged into a temporary folder holding a manifest
 narrowed to the chosen platforms and only their wheels; the build and the
@@ -28,7 +32,8 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-__all__ = ["PIP_PLATFORM_TAGS", "BuildError", "blender_ext_script", "build", "main"]
+__all__ = ["PIP_PLATFORM_TAGS", "BuildError", "blender_ext_script", "build", "fetch_wheels", "main",
+           "missing_wheels"]
 
 REPO = Path(__file__).resolve().parents[1]
 MANIFEST = "blender_manifest.toml"
@@ -47,6 +52,9 @@ PIP_PLATFORM_TAGS = {
 
 #: the Python of Blender 4.2 to 5.0, which the wheels must match
 PYTHON_VERSION = "3.11"
+
+#: what to run to fill ``wheels/`` (the one step that needs the network)
+FETCH_COMMAND = ".venv/bin/python tools/build_extension.py --fetch-wheels"
 
 
 class BuildError(Exception):
@@ -121,7 +129,7 @@ def _requirement(wheel_name):
     return f"{dist}=={version}"
 
 
-def _fetch_wheels(platform, names, wheel_dir, log):
+def _download(platform, names, wheel_dir, log):
     """Download the wheels ``names`` for ``platform`` into ``wheel_dir``."""
     missing = [n for n in names if not (wheel_dir / n).is_file()]
     if not missing:
@@ -153,6 +161,93 @@ def _fetch_wheels(platform, names, wheel_dir, log):
             os.replace(got, wheel_dir / name)
 
 
+def _plan(platforms, repo):
+    """Read and check the manifest: ``(manifest, platforms, ext, wheels)``.
+
+    ``wheels`` maps each chosen platform to the manifest's ``./wheels/...``
+    entries Blender's builder would bundle for it.
+    """
+    manifest = _read_manifest(repo)
+    declared = list(manifest.get("platforms") or ())
+    if not declared:
+        raise BuildError(f"{repo / MANIFEST} declares no platforms")
+    platforms = list(dict.fromkeys(platforms or declared))
+    for p in platforms:
+        if p not in declared:
+            raise BuildError(f"platform {p!r} is not declared in {MANIFEST} (declared: {', '.join(declared)})")
+        if p not in PIP_PLATFORM_TAGS:
+            raise BuildError(f"no pip platform tags known for {p!r}; add it to PIP_PLATFORM_TAGS")
+    ext = _load_blender_ext(blender_ext_script())
+    listed = list(manifest.get("wheels") or ())
+    for w in listed:
+        if os.path.dirname(w) != f"./{WHEEL_FOLDER}":
+            raise BuildError(f"{MANIFEST}: wheel {w!r} must be listed as ./{WHEEL_FOLDER}/<file>.whl")
+    wheels = {p: list(ext.paths_filter_wheels_by_platform(listed, p)) for p in platforms}
+    return manifest, platforms, ext, wheels
+
+
+def _paths(repo, wheel_dir):
+    repo = Path(repo).resolve()
+    return repo, Path(wheel_dir if wheel_dir is not None else repo / WHEEL_FOLDER).resolve()
+
+
+def missing_wheels(platforms=None, repo=REPO, wheel_dir=None):
+    """The wheel files the manifest lists for ``platforms`` that the cache lacks.
+
+    Parameters
+    ----------
+    platforms : sequence of str, optional
+        Blender platform names; all those the manifest declares by default.
+    repo : path-like, optional
+        The add-on source folder (holding ``blender_manifest.toml``).
+    wheel_dir : path-like, optional
+        The wheel cache; ``<repo>/wheels`` by default.
+
+    Returns
+    -------
+    list of str
+        File names, in manifest order; empty when the cache is complete.
+    """
+    repo, wheel_dir = _paths(repo, wheel_dir)
+    _, _, _, wheels = _plan(platforms, repo)
+    names = dict.fromkeys(os.path.basename(w) for ws in wheels.values() for w in ws)
+    return [n for n in names if not (wheel_dir / n).is_file()]
+
+
+def fetch_wheels(platforms=None, repo=REPO, wheel_dir=None, log=print):
+    """Download the wheels the manifest lists for ``platforms`` into the cache (missing ones only).
+
+    The only step of the build that uses the network.
+
+    Parameters
+    ----------
+    platforms : sequence of str, optional
+        Blender platform names; all those the manifest declares by default.
+    repo : path-like, optional
+        The add-on source folder (holding ``blender_manifest.toml``).
+    wheel_dir : path-like, optional
+        The wheel cache; ``<repo>/wheels`` by default. Created if missing.
+    log : callable, optional
+        Receives one-line status messages.
+
+    Returns
+    -------
+    list of pathlib.Path
+        Every wheel of those platforms, now in the cache.
+
+    Raises
+    ------
+    BuildError
+        Unknown platform, or pip failed or fetched other files than listed.
+    """
+    repo, wheel_dir = _paths(repo, wheel_dir)
+    _, platforms, _, wheels = _plan(platforms, repo)
+    for p in platforms:
+        _download(p, [os.path.basename(w) for w in wheels[p]], wheel_dir, log)
+    names = dict.fromkeys(os.path.basename(w) for p in platforms for w in wheels[p])
+    return [wheel_dir / n for n in names]
+
+
 def _place(src, dst):
     dst.parent.mkdir(parents=True, exist_ok=True)
     try:
@@ -168,7 +263,7 @@ def _run_blender_ext(script, args):
 
 
 def build(platforms=None, output_dir=None, repo=REPO, wheel_dir=None, log=print):
-    """Build, then validate, one extension zip per platform.
+    """Build, then validate, one extension zip per platform, from the wheel cache (no network).
 
     Parameters
     ----------
@@ -180,7 +275,8 @@ def build(platforms=None, output_dir=None, repo=REPO, wheel_dir=None, log=print)
     repo : path-like, optional
         The add-on source folder (holding ``blender_manifest.toml``).
     wheel_dir : path-like, optional
-        The wheel cache; ``<repo>/wheels`` by default.
+        The wheel cache; ``<repo>/wheels`` by default. It must hold every
+        wheel of ``platforms`` (``fetch_wheels`` fills it).
     log : callable, optional
         Receives one-line status messages.
 
@@ -192,35 +288,21 @@ def build(platforms=None, output_dir=None, repo=REPO, wheel_dir=None, log=print)
     Raises
     ------
     BuildError
-        Unknown platform, failed download, or Blender's builder or validator
-        rejected the package. Zips already in ``output_dir`` stay as they were
+        Unknown platform, wheels missing from the cache (the message names
+        them and the command that fetches them), or Blender's builder or
+        validator rejected the package. Zips already in ``output_dir`` stay as they were
         for the platforms that were not rebuilt.
     """
-    repo = Path(repo).resolve()
+    repo, wheel_dir = _paths(repo, wheel_dir)
     output_dir = Path(output_dir if output_dir is not None else repo / "dist").resolve()
-    wheel_dir = Path(wheel_dir if wheel_dir is not None else repo / WHEEL_FOLDER).resolve()
-    manifest = _read_manifest(repo)
-    declared = list(manifest.get("platforms") or ())
-    if not declared:
-        raise BuildError(f"{repo / MANIFEST} declares no platforms")
-    platforms = list(dict.fromkeys(platforms or declared))
-    for p in platforms:
-        if p not in declared:
-            raise BuildError(f"platform {p!r} is not declared in {MANIFEST} (declared: {', '.join(declared)})")
-        if p not in PIP_PLATFORM_TAGS:
-            raise BuildError(f"no pip platform tags known for {p!r}; add it to PIP_PLATFORM_TAGS")
-
+    manifest, platforms, ext, wheels = _plan(platforms, repo)
     script = blender_ext_script()
-    ext = _load_blender_ext(script)
-    wheels = list(manifest.get("wheels") or ())
-    for w in wheels:
-        if os.path.dirname(w) != f"./{WHEEL_FOLDER}":
-            raise BuildError(f"{MANIFEST}: wheel {w!r} must be listed as ./{WHEEL_FOLDER}/<file>.whl")
-    chosen = []
-    for p in platforms:
-        names = [os.path.basename(w) for w in ext.paths_filter_wheels_by_platform(wheels, p)]
-        _fetch_wheels(p, names, wheel_dir, log)
-        chosen.extend(w for w in ext.paths_filter_wheels_by_platform(wheels, p) if w not in chosen)
+    chosen = list(dict.fromkeys(w for p in platforms for w in wheels[p]))
+    missing = [os.path.basename(w) for w in chosen if not (wheel_dir / os.path.basename(w)).is_file()]
+    if missing:
+        raise BuildError(f"{wheel_dir} lacks {len(missing)} wheel(s) for {', '.join(platforms)} "
+                         f"({', '.join(missing)}); fetch them first: {FETCH_COMMAND}")
+    log(f"building {', '.join(platforms)} ...")
 
     output_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=".stage-", dir=output_dir) as tmp:
@@ -269,10 +351,18 @@ def main(argv=None):
                         help="Blender platform to build (repeatable): "
                              + ", ".join(PIP_PLATFORM_TAGS) + "; default: all in the manifest")
     parser.add_argument("--output-dir", type=Path, default=None, help="where the zips go (default: dist/)")
+    parser.add_argument("--fetch-wheels", action="store_true",
+                        help="only download the missing wheels of the chosen platforms into wheels/, "
+                             "build nothing (the one step that needs the network)")
     args = parser.parse_args(argv)
+    log = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     try:
-        zips = build(platforms=args.platforms, output_dir=args.output_dir,
-                     log=lambda msg: print(msg, file=sys.stderr))
+        fetched = fetch_wheels(platforms=args.platforms, log=log)
+        if args.fetch_wheels:
+            for w in fetched:
+                print(w)
+            return 0
+        zips = build(platforms=args.platforms, output_dir=args.output_dir, log=log)
     except BuildError as err:
         print(f"build_extension: error: {err}", file=sys.stderr)
         return 1

@@ -14,8 +14,11 @@ build_tool : module, session
     ``blender_ext_script()``, ``BuildError``).
 extension_zip : pathlib.Path, session
     The extension zip for this machine's platform (``linux-x64`` on CI), built
-    once per session with Blender's own builder into a temp folder. Wheels are
-    cached in the repo's ``wheels/`` folder, so only a fresh clone downloads.
+    once per session with Blender's own builder into a temp folder, offline:
+    the wheels come from the repo's ``wheels/`` cache, and when some are
+    missing the session fails saying how to fetch them
+    (``.venv/bin/python tools/build_extension.py --fetch-wheels``, which
+    ``./dev test`` runs first). The test session never uses the network.
 installed_addon : str, session
     Installs ``extension_zip`` into the ``user_default`` repository with
     ``bpy.ops.extensions.package_install_files`` and returns the add-on's
@@ -92,6 +95,11 @@ def extension_zip(build_tool, tmp_path_factory):
     platform = ext.platform_from_this_system()
     if platform not in build_tool.PIP_PLATFORM_TAGS:
         pytest.skip(f"the extension is not built for this platform ({platform})")
+    missing = build_tool.missing_wheels([platform])
+    if missing:
+        pytest.fail(f"the wheel cache {REPO / build_tool.WHEEL_FOLDER} lacks {', '.join(missing)}; the tests "
+                    f"build offline: fetch them once with `{build_tool.FETCH_COMMAND}` (or run `./dev test`, "
+                    "which does that first)", pytrace=False)
     try:
         (zip_path,) = build_tool.build([platform], output_dir=tmp_path_factory.mktemp("dist"),
                                        log=lambda msg: None)

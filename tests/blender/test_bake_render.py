@@ -1,19 +1,20 @@
 """Bake and render: a small solved scene rendered with Cycles over a plate, checked pixel by pixel.
 
 Two libraries of visible sprites (a red and a blue walker: an opaque body, a
-white stripe on the side it walks towards, a contact-shadow band around and
-below its feet) walk along world x; a camera made from a core Camera looks
-down at the ground at an angle. After solve, bake, plate and camera, the
-rendered frames must show each sprite with its feet where its solved ground
-position projects, its shadow darkening the plate under it, and the nearer
-actor hiding the farther one; the saved .blend must render the same in a
-process without the add-on.
+stripe on the side it walks towards whose colour codes the sprite's index, a
+contact-shadow band around and below its feet) walk along world x; a camera
+made from a core Camera looks down at the ground at an angle. After solve,
+bake, plate and camera, the rendered frames (at the camera's full resolution)
+must show at each frame the very sprite the solution plays there, with its
+feet where its solved ground position projects, its shadow darkening the plate
+under it, and the nearer actor hiding the farther one where the two overlap;
+the saved .blend, moved with its whole project folder, must render the same in
+a process without the add-on.
 """
 
 import importlib
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
@@ -33,8 +34,11 @@ FPS = 30
 SPEED = 1.2  # m/s along the run: 0.04 m per frame
 RASTER = {"width": 24, "height": 32, "metres_per_pixel": 0.02, "ground_row": 26}
 PLATE_RGB = (128, 128, 128)
-SIZE, PERCENT = (640, 360), 25  # renders 160 x 90
+SIZE, PERCENT = (640, 360), 25  # PERCENT: cheap renders (160 x 90) where no geometry is checked
+FULL = 100  # the baked scene renders at the camera's own 640 x 360: a body is 55-60 px tall there
 SAMPLES = 8
+N_RUN = 60  # sprites in a run (the library holds them and their mirrored copies)
+STRIPE_ROWS, STRIPE_COLS = slice(8, 20), slice(14, 17)  # in the raster; the body is rows 4:26, cols 6:18
 FRAMES = (1, 16)
 COLOURS = {"red": (220, 40, 40), "blue": (40, 70, 230)}
 
@@ -47,10 +51,26 @@ def VideoSpritesError(addon):
     return _mod(addon, "core.errors").VideoSpritesError
 
 
-def _write_library(core, dest, colour, n=60):
+def _stripe_colour(i):
+    """The colour coding sprite ``i`` of a run (0 <= i < 64): red and blue steps of 25, full green."""
+    return (30 + 25 * (i // 8), 255, 30 + 25 * (i % 8))
+
+
+def _decode_stripe(rgb):
+    """The sprite index :func:`_stripe_colour` gave ``rgb``, or None when it is no stripe colour."""
+    a, b = (float(rgb[0]) - 30) / 25, (float(rgb[2]) - 30) / 25
+    ra, rb = round(a), round(b)
+    if rgb[1] < 235 or abs(a - ra) > 0.3 or abs(b - rb) > 0.3 or not (0 <= ra < 8 and 0 <= rb < 8):
+        return None
+    return 8 * ra + rb
+
+
+def _write_library(core, dest, colour, n=N_RUN):
     """One run walking +x at SPEED with a 10-frame gait, mirrored; loops back a gait period.
 
-    It records the footage camera and a flat grey background, as extraction would.
+    Sprite ``i``'s front stripe has colour ``_stripe_colour(i)`` (its mirrored copy ``n + i`` too,
+    on the other side), so a render shows which sprite it is. It records the footage camera and a
+    flat grey background, as extraction would.
     """
     LibraryWriter = core("io.library_writer").LibraryWriter
     h, w = RASTER["height"], RASTER["width"]
@@ -61,7 +81,7 @@ def _write_library(core, dest, colour, n=60):
             bob = i % 2
             rgba[4 + bob:26, 6:18, :3] = colour
             rgba[4 + bob:26, 6:18, 3] = 255
-            rgba[8:20, 15:17, :3] = 255  # a white stripe on its front (+x, image right)
+            rgba[STRIPE_ROWS, STRIPE_COLS, :3] = _stripe_colour(i)  # on its front (+x, image right)
             shadow = np.zeros((h, w), np.uint8)
             shadow[22:31, 2:22] = 170
             wr.add(rgba, shadow, (SPEED / FPS * i, 0.0), (0.24, 0.44), i)
@@ -139,10 +159,59 @@ def _pixels(path):
     return cv2.cvtColor(img, cv2.COLOR_BGRA2RGBA if img.shape[2] == 4 else cv2.COLOR_BGR2RGB)
 
 
-def _small_uv(cam, xy):
-    """Where ground point ``xy`` lands in the PERCENT render (OpenCV pixel coordinates)."""
+def _uv(cam, xy, percent=PERCENT):
+    """Where ground point ``xy`` lands in a render at ``percent`` (OpenCV pixel coordinates)."""
     uv = cam.project(np.array([[xy[0], xy[1], 0.0]]))[0]
-    return (uv + 0.5) * PERCENT / 100.0 - 0.5
+    return (uv + 0.5) * percent / 100.0 - 0.5
+
+
+def _sprite_point(cam, xy, col, row, percent=FULL):
+    """Where raster point ``(col, row)`` of a sprite standing on ground point ``xy`` lands in a render.
+
+    The sprite's plane stands upright on ``xy``, turned about z to face the camera (its Locked
+    Track); raster column 12 and row 26 (``ground_row``) are its ground point, one raster pixel is
+    ``metres_per_pixel``. Continuous raster coordinates: pixel ``(c, r)`` spans ``[c, c + 1)``.
+    """
+    mpp = RASTER["metres_per_pixel"]
+    centre = -cam.R.T @ cam.t
+    towards = centre[:2] - np.asarray(xy, float)
+    towards /= np.linalg.norm(towards)
+    right = np.array([-towards[1], towards[0]])  # image right on the plane, seen from the camera
+    ground = np.asarray(xy, float) + (col - 12) * mpp * right
+    uv = cam.project(np.array([[ground[0], ground[1], (RASTER["ground_row"] - row) * mpp]]))[0]
+    return (uv + 0.5) * percent / 100.0 - 0.5
+
+
+def _scale_at(cam, xy, percent=FULL):
+    """Render pixels per raster pixel, vertically, of a sprite standing on ground point ``xy``."""
+    return (_sprite_point(cam, xy, 12, 4, percent)[1] - _sprite_point(cam, xy, 12, 26, percent)[1]) / -22
+
+
+def _body_box(cam, xy, percent=FULL):
+    """The projected box of a body (raster columns 6:18, rows 4:26) standing on ``xy``: ``(x0, x1, y0, y1)``."""
+    corners = np.array([_sprite_point(cam, xy, c, r, percent) for c in (6, 18) for r in (4, 26)])
+    return corners[:, 0].min(), corners[:, 0].max(), corners[:, 1].min(), corners[:, 1].max()
+
+
+def _shown_sprite(img, cam, xy, mirrored, percent=FULL):
+    """The run index of the sprite standing on ``xy`` in ``img``, read from its stripe's colour.
+
+    The stripe is on the image right of an unmirrored sprite, on the left of a mirrored one; the
+    other side must be plain body. Returns None when no stripe is where it should be.
+    """
+    def patch(col):
+        x0, y0 = _sprite_point(cam, xy, col - 0.7, 11, percent)
+        x1, y1 = _sprite_point(cam, xy, col + 0.7, 17, percent)
+        win = img[int(round(min(y0, y1))):int(round(max(y0, y1))) + 1,
+                  int(round(min(x0, x1))):int(round(max(x0, x1))) + 1, :3]
+        assert win.size, (xy, col)
+        return np.median(win.reshape(-1, 3), axis=0)
+
+    front, back = (15.5, 8.5) if not mirrored else (8.5, 15.5)
+    code, body = _decode_stripe(patch(front)), patch(back)
+    if _decode_stripe(body) is not None or body[1] > 150:  # the other side shows a stripe too
+        return None
+    return code
 
 
 def _mask(img, colour, tol=60):
@@ -157,107 +226,151 @@ def baked(addon, project):
     assert len(records) == 2
     warnings = _mod(addon, "scene.plate").set_plate(scene, plate_png)
     assert warnings == []
-    _mod(addon, "scene.render").configure_render(scene, "CYCLES", samples=SAMPLES, percentage=PERCENT)
+    _mod(addon, "scene.render").configure_render(scene, "CYCLES", samples=SAMPLES, percentage=FULL)
     bpy.ops.wm.save_as_mainfile(filepath=blend, relative_remap=True)
     sol = _mod(addon, "scene.apply_solution").stored_solution(scene)
     return scene, blend, sol
 
 
 def test_baked_frames_show_each_sprite_on_its_ground_point_with_its_shadow(addon, baked, project):
+    """At full resolution: the sprite the solution plays at each frame, its feet within 3 px (a body
+    is 55-60 px tall, a frame's walk ~6 px) of its solved ground point, its shadow; the near actor
+    hides the far one where their projected bodies overlap."""
     scene, blend, sol = baked
     render = _mod(addon, "scene.render")
     cam = _core_camera(lambda n: _mod(addon, "core." + n))
     near, far = sol.actor("near"), sol.actor("far")
-    # the frame where they overlap most on screen, and the first frame
-    gap = [abs(_small_uv(cam, near.positions[k])[0] - _small_uv(cam, far.positions[k])[0])
+    # the frame where they overlap most on screen, the first and the last
+    gap = [abs(_uv(cam, near.positions[k], FULL)[0] - _uv(cam, far.positions[k], FULL)[0])
            for k in range(near.length)]
     cross = int(near.frames[int(np.argmin(gap))])
-    frames = sorted({FRAMES[0], cross})
+    frames = sorted({FRAMES[0], cross, FRAMES[1]})
     t0 = time.perf_counter()
     paths = render.render_frames(scene, str(project / "render"), frames=frames)
-    per_frame = (time.perf_counter() - t0) / len(frames)
-    print(f"\nCycles {SIZE[0] * PERCENT // 100}x{SIZE[1] * PERCENT // 100}, {SAMPLES} samples: "
-          f"{per_frame:.2f} s per frame")
+    print(f"\nCycles {SIZE[0] * FULL // 100}x{SIZE[1] * FULL // 100}, {SAMPLES} samples: "
+          f"{(time.perf_counter() - t0) / len(frames):.2f} s per frame")
     assert [os.path.basename(p) for p in paths] == [f"{f:04d}.png" for f in frames]
     assert sorted(os.listdir(project / "render")) == [os.path.basename(p) for p in paths]
     for path, frame in zip(paths, frames):
         img = _pixels(path)
-        assert img.shape[:2] == (SIZE[1] * PERCENT // 100, SIZE[0] * PERCENT // 100)
+        assert img.shape[:2] == (SIZE[1] * FULL // 100, SIZE[0] * FULL // 100)
         # where no sprite is, the plate
         assert np.all(np.abs(img[2, 2, :3].astype(int) - PLATE_RGB) <= 2), img[2, 2]
         for track, colour in ((near, COLOURS["red"]), (far, COLOURS["blue"])):
+            if track is far and frame == cross:
+                continue  # partly behind the near one: checked below
             k = frame - track.first_frame
-            u, v = _small_uv(cam, track.positions[k])
+            xy = track.positions[k]
+            u, v = _uv(cam, xy, FULL)
+            s = _scale_at(cam, xy)
+            assert s > 2, s  # the premise: 3 px is at most about a raster pixel (a body is 22)
+            # the sprite the solution plays at this frame, no other: the stripe's colour names it
+            played = int(track.sprites[k])
+            assert bool(track.mirrored[k]) == (played >= N_RUN)
+            shown = _shown_sprite(img, cam, xy, bool(track.mirrored[k]))
+            assert shown == played % N_RUN, (track.name, frame, "shows sprite", shown, "plays", played)
             body = _mask(img, colour)
             cols = np.arange(max(int(u) - 2, 0), min(int(u) + 3, img.shape[1]))
             ys = np.nonzero(body[:, cols].any(axis=1))[0]
-            if track is far and frame == cross:
-                continue  # its feet may be behind the near one: checked below
             assert ys.size, f"{track.name} not found in frame {frame}"
             # the feet: the lowest opaque row, on the ground point (its bottom edge at v + 0.5)
             assert abs(ys.max() + 0.5 - (v + 0.5)) <= 3, (track.name, frame, ys.max(), v)
             xs = np.nonzero(body[ys.max() - 2])[0]
             assert abs(xs.mean() - u) <= 3, (track.name, frame, xs.mean(), u)
-            # the contact shadow darkens the plate just below the feet, beside the body too
-            below = img[int(round(v)) + 2, int(round(u)), :3].astype(int)
-            assert np.all(below < np.array(PLATE_RGB) - 25), (track.name, frame, below)
-            beside = img[int(round(v)) - 1, int(round(u)) + 6, :3].astype(int)
-            assert np.all(beside < np.array(PLATE_RGB) - 25), (track.name, frame, beside)
-    # the near actor hides the far one where they overlap
+            # the contact shadow (raster rows 22:31, columns 2:22) darkens the plate just below the
+            # feet, and beside the body (columns 6:18) too
+            for col, row in ((12, 28), (20, 25)):
+                x, y = np.round(_sprite_point(cam, xy, col + 0.5, row + 0.5)).astype(int)
+                shade = img[y, x, :3].astype(int)
+                assert np.all(shade < np.array(PLATE_RGB) - 25), (track.name, frame, (col, row), shade)
+    # the near actor hides the far one where they overlap: first, that they do overlap on screen,
+    # by several raster pixels each way
     img = _pixels(paths[frames.index(cross)])
     red, blue = _mask(img, COLOURS["red"]), _mask(img, COLOURS["blue"])
     k = cross - near.first_frame
-    u_n, v_n = _small_uv(cam, near.positions[k])
-    u_f, v_f = _small_uv(cam, far.positions[k])
-    assert v_f < v_n - 3  # the far one stands higher in the picture
-    # a pixel inside both bodies (its body spans rows [v - 21 s, v] and half-width 6 s, s = px per raster px)
-    s_n = 700 * PERCENT / 100 * RASTER["metres_per_pixel"] / cam.depth(np.r_[near.positions[k], 0.0])
-    y = int(round(v_f - 3))
-    x = int(round(u_n))
-    assert y > v_n - 21 * s_n, "the test scene should make the bodies overlap"
-    assert red[y, x] and not blue[y, x]
-    assert blue.any()  # the far one still shows above the near one
+    assert k == cross - far.first_frame
+    box_n, box_f = _body_box(cam, near.positions[k]), _body_box(cam, far.positions[k])
+    x0, x1 = max(box_n[0], box_f[0]), min(box_n[1], box_f[1])
+    y0, y1 = max(box_n[2], box_f[2]), min(box_n[3], box_f[3])
+    s_f = _scale_at(cam, far.positions[k])
+    assert x1 - x0 > 6 * s_f and y1 - y0 > 6 * s_f, ("the test scene should make the bodies overlap",
+                                                     box_n, box_f)
+    assert box_f[3] < box_n[3] - 3  # the far one stands higher in the picture
+    # inside the overlap (less a raster pixel at its edges) the near body shows, never the far one
+    inner = (slice(int(np.ceil(y0 + s_f)), int(y1 - s_f)), slice(int(np.ceil(x0 + s_f)), int(x1 - s_f)))
+    assert not blue[inner].any(), int(blue[inner].sum())
+    assert red[inner].mean() > 0.8, red[inner].mean()  # the rest is the near one's stripe
+    # the far one still shows above and beside the near one, where they do not overlap
+    outside = blue.copy()
+    outside[int(box_n[2]):int(np.ceil(box_n[3])) + 1, int(box_n[0]):int(np.ceil(box_n[1])) + 1] = False
+    assert outside.sum() > 100, int(outside.sum())
 
 
 REOPEN = r"""
 import os, sys
 import bpy
-bpy.ops.wm.open_mainfile(filepath=sys.argv[1])
+blend, out, frame, folder = sys.argv[1], sys.argv[2], int(sys.argv[3]), os.path.realpath(sys.argv[4])
+bpy.ops.wm.open_mainfile(filepath=blend)
 import addon_utils
 assert not any(m.__name__.endswith("video_sprites") for m in addon_utils.modules() if addon_utils.check(m.__name__)[1])
 scene = bpy.context.scene
 assert not hasattr(scene, "video_sprites"), "the add-on is enabled"
-scene.frame_set(int(sys.argv[3]))
-scene.render.filepath = sys.argv[2]
+# every image is stored relative to the .blend and found in the moved folder
+files = sorted(bpy.data.images, key=lambda i: i.name)
+files = [i for i in files if i.source in {"FILE", "SEQUENCE", "MOVIE"} and i.filepath]
+for image in files:
+    assert image.filepath.startswith("//"), (image.name, image.filepath)
+    path = os.path.realpath(bpy.path.abspath(image.filepath))
+    assert path.startswith(folder + os.sep) and os.path.isfile(path), (image.name, image.filepath, path)
+print("images", sorted(os.path.relpath(bpy.path.abspath(i.filepath), folder) for i in files))
+scene.frame_set(frame)
+scene.render.filepath = out
 scene.render.use_file_extension = False
 bpy.ops.render.render(write_still=True)
-print("rendered", sys.argv[2])
+print("rendered", out)
 """
 
 
 def test_the_saved_blend_renders_the_same_without_the_addon(addon, baked, project, tmp_path):
+    """The whole project folder moves (the original is gone): every path stored in the .blend is
+    ``//`` relative and resolves in the new place, and it renders the same without the add-on."""
     scene, blend, sol = baked
     frame = 9
     here = _mod(addon, "scene.render").render_frames(scene, str(tmp_path / "here"), frames=[frame])[0]
-    # the project moves: the .blend and its images go together, the libraries stay behind
+    # what the .blend stores (saved by the fixture): the plate, both baked sequences, both libraries
+    images = sorted((i.name, i.filepath) for i in bpy.data.images
+                    if i.source in {"FILE", "SEQUENCE", "MOVIE"} and i.filepath)  # not the convergence plot
+    assert sorted(p for _, p in images) == ["//plate.png", "//sprites/far/0001.png", "//sprites/near/0001.png"], \
+        images
+    assert sorted(row.path for row in scene.video_sprites.libraries) == ["//blue.sprites", "//red.sprites"]
     moved = tmp_path / "moved"
-    moved.mkdir()
-    shutil.copy(blend, moved / "scene.blend")
-    shutil.copytree(project / "sprites", moved / "sprites")
-    shutil.copy(project / "plate.png", moved / "plate.png")
     script = tmp_path / "reopen.py"
     script.write_text(REOPEN)
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "no_addons"))
     out = tmp_path / "there.png"
-    res = subprocess.run([sys.executable, str(script), str(moved / "scene.blend"), str(out), str(frame)],
-                         env=env, capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr[-2000:]
+    bpy.ops.wm.read_homefile(use_empty=True)  # nothing of the project stays open here
+    os.rename(project, moved)  # the project moves as a whole: its old folder is gone
+    try:
+        res = subprocess.run([sys.executable, str(script), str(moved / "scene.blend"), str(out), str(frame),
+                              str(moved)], env=env, capture_output=True, text=True, timeout=300)
+        assert res.returncode == 0, res.stderr[-2000:]
+        assert "images ['plate.png', 'sprites/far/0001.png', 'sprites/near/0001.png']" in res.stdout, res.stdout
+        # and with the add-on: the libraries are found in the new place, the bake is up to date
+        bpy.ops.wm.open_mainfile(filepath=str(moved / "scene.blend"))
+        moved_scene = bpy.context.scene
+        for row in moved_scene.video_sprites.libraries:
+            path = os.path.realpath(bpy.path.abspath(row.path))
+            assert path.startswith(os.path.realpath(moved) + os.sep) and os.path.isdir(path), (row.path, path)
+        for name in ("near", "far"):
+            _mod(addon, "scene.libraries").actor_library(moved_scene.objects[name], scene=moved_scene)
+        assert _mod(addon, "scene.bake").bake_state(moved_scene) is None
+    finally:
+        bpy.ops.wm.read_homefile(use_empty=True)
+        os.rename(moved, project)
     a, b = _pixels(here).astype(int), _pixels(out).astype(int)
     assert a.shape == b.shape
     assert np.abs(a - b).max() <= 2, np.abs(a - b).max()
     assert (np.abs(a[..., :3] - PLATE_RGB).max(axis=2) > 40).sum() > 50  # sprites are in it, not just plate
-
-
 
 
 def test_render_refuses_bad_input_and_writes_nothing(addon, project, tmp_path):
@@ -424,7 +537,7 @@ def test_shadow_catcher_darkens_the_plate_under_a_3d_object(addon, tmp_path):
     cam = _core_camera(lambda n: _mod(addon, "core." + n))
 
     def at(x, y):
-        u, v = _small_uv(cam, (x, y))
+        u, v = _uv(cam, (x, y))
         return img[int(round(v)), int(round(u)), :3]
 
     assert np.all(at(-0.4, 0.5) < np.array(PLATE_RGB) * 0.8), at(-0.4, 0.5)  # in the shadow

@@ -55,6 +55,27 @@ def test_source_manifest_passes_blender_validator(build_tool):
     assert {w.split("-")[0] for w in wheels} == {"scipy", "opencv_contrib_python_headless"}
 
 
+def test_build_never_downloads_and_names_the_missing_wheels_and_the_fetch_step(build_tool, tmp_path,
+                                                                               monkeypatch):
+    calls = []
+    real_run = subprocess.run
+
+    def run(cmd, *args, **kw):
+        calls.append(cmd)
+        assert "pip" not in cmd, f"build() ran pip: {cmd}"
+        return real_run(cmd, *args, **kw)
+
+    monkeypatch.setattr(build_tool.subprocess, "run", run)
+    empty = tmp_path / "wheels"
+    assert build_tool.missing_wheels(["linux-x64"], wheel_dir=empty) == [
+        "scipy-1.17.1-cp311-cp311-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl",
+        "opencv_contrib_python_headless-4.11.0.86-cp37-abi3-manylinux_2_17_x86_64.manylinux2014_x86_64.whl"]
+    with pytest.raises(build_tool.BuildError, match="--fetch-wheels") as err:
+        build_tool.build(["linux-x64"], output_dir=tmp_path / "dist", wheel_dir=empty, log=lambda msg: None)
+    assert "scipy-1.17.1" in str(err.value) and "opencv_contrib_python_headless" in str(err.value)
+    assert calls == [] and not empty.exists() and not (tmp_path / "dist").exists()
+
+
 def test_zip_is_valid_and_holds_the_addon_and_only_its_platform_wheels(build_tool, extension_zip):
     rc, out = _validate(build_tool, extension_zip)
     assert rc == 0, out

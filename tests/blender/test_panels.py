@@ -1,6 +1,6 @@
 """The sidebar panels draw without a window: every property they show exists and every button's
 operator is registered, for each state a panel has (no actor, an actor with each kind of
-constraint, a solved scene, the tag browser)."""
+constraint, a solved scene, the tag browser; the render panel unsolved, solved and baked)."""
 
 import importlib
 
@@ -152,9 +152,59 @@ def test_panels_draw_in_every_state(addon, library_path):
     assert ("operator", "video_sprites.tag_range") in log and any(k == "icon" for k, _ in log)
 
 
-def test_render_panel_draws_before_and_after_a_bake(addon, library_path):
+def _labels(log):
+    return [t for k, t in log if k == "label"]
+
+
+def test_render_panel_draws_before_and_after_a_bake(addon, library_path, tmp_path):
+    """Unsolved, solved, baked: the panel's bake line says which, and the plate and camera lines
+    follow the scene."""
+    import cv2
+    import numpy as np
+
+    bake = importlib.import_module(f"{addon.__name__}.scene.bake")
+    plate = importlib.import_module(f"{addon.__name__}.scene.plate")
+
+    def draw_render():
+        # The panel memoizes the bake state for a second of wall-clock time (it redraws on every
+        # mouse move); each state here must be read afresh, however fast the steps ran.
+        bake._state_memo.clear()
+        log = draw(addon, "render_panel", "VSPRITES_PT_render")
+        for needed in (("operator", "video_sprites.bake"), ("prop", "render_engine"), ("prop", "bake_folder"),
+                       ("operator", "video_sprites.render_animation"), ("operator", "video_sprites.set_plate")):
+            assert needed in log, needed
+        labels = _labels(log)
+        # the bake box: its title, then the state wrapped over lines, then the Plate box
+        state = " ".join(labels[labels.index("Bake") + 1:labels.index("Plate")])
+        return state, labels
+
     scene = bpy.context.scene
     scene.render.fps = 30
-    log = draw(addon, "render_panel", "VSPRITES_PT_render")
-    assert ("operator", "video_sprites.bake") in log and ("prop", "render_engine") in log
-    assert any(k == "label" and "solve" in t for k, t in log)
+    # unsolved: the bake line asks for a solve; no plate, no camera
+    state, unsolved = draw_render()
+    assert state == "the scene has no solution: solve and bake first", state
+    assert "No plate" in unsolved and "No scene camera" in unsolved
+
+    importlib.import_module(f"{addon.__name__}.scene.libraries").add_library(scene, library_path)
+    assert bpy.ops.video_sprites.add_actor() == {"FINISHED"}
+    obj = bpy.context.active_object
+    assert bpy.ops.video_sprites.add_path(shape="LINE", size=0.5) == {"FINISHED"}
+    scene.video_sprites.patience = 50
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    # solved, not baked: the bake line names the actor to bake
+    state, solved = draw_render()
+    assert state == f"actor {obj.name!r} is not baked: bake first", state
+    assert "No plate" in solved
+
+    bake.bake_scene(scene, folder=str(tmp_path / "sprites"))
+    png = tmp_path / "plate.png"
+    cv2.imwrite(str(png), np.full((36, 64, 3), 128, np.uint8))
+    plate.set_plate(scene, str(png))
+    cam = bpy.data.objects.new("Shot Camera", bpy.data.cameras.new("Shot Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    # baked: up to date, with the plate's file and the camera named
+    state, baked = draw_render()
+    assert state == "Baked and up to date", state
+    assert "plate.png" in baked and "No plate" not in baked
+    assert "Shot Camera" in baked and "No scene camera" not in baked

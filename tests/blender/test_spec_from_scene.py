@@ -89,45 +89,15 @@ def key_linear(obj, keys):
             kp.interpolation = "LINEAR"
 
 
-def parse_with_core(addon, data, walk_library):
-    """Check the exported dict with core: ``resolve_spec`` where core has it, else ``parse_spec``.
-
-    Constraint ids are dropped only while core's parser does not know them yet.
-    """
-    if not core_knows_ids(addon):
-        data = dict(data, constraints=[{k: v for k, v in c.items() if k != "id"} for c in data["constraints"]])
-    try:
-        resolve = module(addon, "core.spec.resolve")
-    except ImportError:
-        resolve = None
-    if resolve is not None:
-        resolved = resolve.resolve_spec(data)
-        assert [os.path.normpath(p) for p in resolved.paths] == sorted({a["library"] for a in data["actors"]})
-        spec = resolved.spec
-    else:
-        spec_mod = module(addon, "core.spec.parse")
-        lib = module(addon, "core.io.library").load_library(walk_library)
-        paths = sorted({a["library"] for a in data["actors"]})
-        indexed = dict(data, actors=[dict(a, library=paths.index(a["library"])) for a in data["actors"]])
-        spec = spec_mod.parse_spec(indexed, library_count=len(paths), library_tags=[set(lib.tags)] * len(paths))
+def parse_with_core(addon, data):
+    """Check the exported dict with core's ``resolve_spec``: it must accept it, ids included."""
+    resolved = module(addon, "core.spec.resolve").resolve_spec(data)
+    assert [os.path.normpath(p) for p in resolved.paths] == sorted({a["library"] for a in data["actors"]})
+    spec = resolved.spec
     assert isinstance(spec, module(addon, "core.spec.parse").AnimationSpec)
     assert spec.fps == pytest.approx(data["fps"])
-    if core_knows_ids(addon):
-        assert [c.id for c in spec.constraints] == [c["id"] for c in data["constraints"]]
+    assert [c.id for c in spec.constraints] == [c["id"] for c in data["constraints"]]
     return spec
-
-
-def core_knows_ids(addon):
-    spec_mod = module(addon, "core.spec.parse")
-    probe = {"actors": [{"name": "a", "start": [0, 0], "length": 5}],
-             "constraints": [{"type": "speed", "actor": "a", "id": "x"}], "fps": 30}
-    try:
-        spec_mod.parse_spec(probe)
-    except module(addon, "core.errors").VideoSpritesError as err:
-        if "unknown keys" in str(err) and "'id'" in str(err):
-            return False
-        raise
-    return True
 
 
 # --------------------------------------------------------------------------- actors and the top level
@@ -165,7 +135,7 @@ def test_actors_anchors_lengths_and_top_level(addon, scene, export, walk_library
     assert walker_a["start_frame"] == 5 and walker_a["length"] == 60 and walker_a["max_length"] == 90
     assert walker_a["smoothness"] == 2.5
     assert scene.frame_current == 17
-    spec = parse_with_core(addon, data, walk_library)
+    spec = parse_with_core(addon, data)
     assert [a.name for a in spec.actors] == ["fly", "walker"]
     assert spec.actors[1].frame_range == (5, 95)
     # defaults: the scene's seed and patience, no time limit unless one is set
@@ -243,7 +213,7 @@ def test_bezier_circle_path_is_sampled_in_world_space_and_closed(addon, scene, e
     assert np.allclose(pts[:-1].mean(axis=0), [1.0, -1.0], atol=1e-6)
     assert made.sources == {"p1": ("walker", "Round", "PATH")}
     assert scene.frame_current == 3
-    parse_with_core(addon, made.data, walk_library)
+    parse_with_core(addon, made.data)
     # A bevelled curve meshes as a tube; the path is still its centre line.
     circle.data.bevel_depth = 0.05
     bevelled = np.array(export().data["constraints"][0]["points"])
@@ -286,7 +256,7 @@ def test_parented_rotated_nurbs_curve_uses_its_world_matrix(addon, scene, export
     # endpoint knots: the path starts on the first control point, and is open
     assert pts[0] == pytest.approx(list((world @ Vector(control[0])).xy), abs=1e-6)
     assert pts[-1] == pytest.approx(list((world @ Vector(control[-1])).xy), abs=1e-6)
-    parse_with_core(addon, export().data, walk_library)
+    parse_with_core(addon, export().data)
 
 
 def test_animated_curve_is_read_at_the_window_start(addon, scene, export):
@@ -367,7 +337,7 @@ def test_keyframed_empty_becomes_a_track_per_frame(addon, scene, export, walk_li
     assert track[:, 0].tolist() == list(range(5, 15))
     t = np.minimum((track[:, 0] - 1) / 10.0, 1.0)
     assert np.allclose(track[:, 1], 10.0 + t, atol=1e-6) and np.allclose(track[:, 2], 2.0 * t, atol=1e-6)
-    parse_with_core(addon, made.data, walk_library)
+    parse_with_core(addon, made.data)
     # over frames where it stands still, a fixed target
     walker.video_sprites_actor.constraints[0].frame_start = 20
     walker.video_sprites_actor.constraints[0].frame_end = 29
@@ -457,7 +427,7 @@ def test_two_avoiding_actors_and_a_collection(addon, scene, export, error_type, 
     made = export()
     assert made.data["constraints"] == [{"id": "av", "type": "collision", "actors": ["A", "B"],
                                          "d_min": pytest.approx(0.4), "strength": 100.0}]
-    parse_with_core(addon, made.data, walk_library)
+    parse_with_core(addon, made.data)
     crowd = bpy.data.collections.new("Crowd")
     scene.collection.children.link(crowd)
     c = make_actor(scene, "C", location=(2.0, 0.0, 0.0))
@@ -493,7 +463,7 @@ def test_formation_with_heading_offset(addon, scene, export, walk_library):
                       "tolerance": pytest.approx(0.15), "window": [10, 60]}
     assert avoid["actors"] == ["Wing", "Lead"]
     assert made.sources == {"f": ("Wing", "Left wing", "FOLLOW"), "keep": ("Wing", "", "AVOID")}
-    spec = parse_with_core(addon, made.data, walk_library)
+    spec = parse_with_core(addon, made.data)
     assert spec.constraints[0].relative_to == 0 and spec.constraints[0].offset_frame == "heading"
 
 
@@ -541,7 +511,7 @@ def test_pose_length_and_speed(addon, scene, export, error_type, walk_library):
     assert s == {"id": "s", "actor": "walker", "type": "speed", "strength": pytest.approx(0.05)}
     speed.reference_speed = 0.4
     assert export().data["constraints"][2]["reference_speed"] == pytest.approx(0.4)
-    spec = parse_with_core(addon, export().data, walk_library)
+    spec = parse_with_core(addon, export().data)
     assert spec.constraints[0].tags == ("standing",) and spec.constraints[1].min_length == 80
     pose.tag = "jumping"
     with pytest.raises(error_type) as info:
@@ -565,11 +535,9 @@ def test_repeated_ids_stay_unique(addon, scene, export):
 
 
 def test_core_accepts_the_exported_ids(addon, scene, export, walk_library):
-    if not core_knows_ids(addon):
-        pytest.skip("core/spec/parse.py does not accept constraint 'id' yet")
     walker = make_actor(scene, "walker")
     other = make_actor(scene, "other", location=(1.0, 0.0, 0.0))
     add(walker, "SPEED", uid="fast")
     add(walker, "AVOID", uid="apart", other=other)
-    spec = parse_with_core(addon, export().data, walk_library)
+    spec = parse_with_core(addon, export().data)
     assert [c.id for c in spec.constraints] == ["fast", "apart"]
