@@ -25,6 +25,7 @@ tests), with ``improved()`` called for each improvement as it comes.
 from ..core.errors import Cancelled, VideoSpritesError
 from ..core.jobs import Cancelled as CancelledMessage
 from ..core.jobs import Done, Failed, Improved, Job, Progress
+from ._report import report_error
 
 __all__ = ["BackgroundJob", "job_idle", "library_job_poll"]
 
@@ -85,8 +86,7 @@ class BackgroundJob:
         """Report an error in the status bar and keep it for the panels until the next run."""
         state = context.window_manager.video_sprites_job
         state.error, state.error_label = message, self.job_label
-        self.report({"ERROR"}, message)
-        return {"CANCELLED"}
+        return report_error(self, message)
 
     # -- synchronous ------------------------------------------------------------
     def execute(self, context):

@@ -11,6 +11,7 @@ from bpy.props import StringProperty
 
 from ..core.errors import VideoSpritesError
 from ..scene import actors, libraries
+from ._report import reports_errors
 
 
 def _library_names(self, context, edit_text):
@@ -56,14 +57,11 @@ class VIDEO_SPRITES_OT_add_actor(bpy.types.Operator):
             raise VideoSpritesError("no sprite library is active; choose one in the Libraries list")
         return settings.libraries[settings.active_library]
 
+    @reports_errors
     def execute(self, context):
-        try:
-            item = self._library_item(context)
-            cursor = context.scene.cursor.location
-            obj = actors.create_actor(context, item, location=(cursor.x, cursor.y, 0.0))
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        item = self._library_item(context)
+        cursor = context.scene.cursor.location
+        obj = actors.create_actor(context, item, location=(cursor.x, cursor.y, 0.0))
         self.library = item.name
         for other in context.view_layer.objects:
             if other.select_get():

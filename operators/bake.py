@@ -30,7 +30,7 @@ class VIDEO_SPRITES_OT_bake(BackgroundJob, bpy.types.Operator):
         return True
 
     def prepare(self, context):
-        plans = bake.plan_bake(context.scene, folder=context.scene.video_sprites.bake_folder)
+        plans = bake.plan_bake(context.scene)
         self._plans = plans
         return lambda progress, cancel, improve: bake.run_bake(plans, progress, cancel)
 

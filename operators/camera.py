@@ -9,6 +9,7 @@ from bpy_extras.io_utils import ImportHelper
 from ..core.errors import VideoSpritesError
 from ..core.extraction.camera import Camera
 from ..scene import camera, libraries
+from ._report import reports_errors
 
 
 class VIDEO_SPRITES_OT_camera_from_file(bpy.types.Operator, ImportHelper):
@@ -28,20 +29,17 @@ class VIDEO_SPRITES_OT_camera_from_file(bpy.types.Operator, ImportHelper):
             return self.execute(context)
         return ImportHelper.invoke(self, context, event)
 
+    @reports_errors
     def execute(self, context):
         scene = context.scene
-        try:
-            if self.from_library:
-                lib = libraries.footage_library(scene)
-                if not lib.camera:
-                    raise VideoSpritesError(f"library {os.path.basename(lib.path)} records no camera")
-                source = Camera.from_json(lib.camera, source=f"library {os.path.basename(lib.path)}")
-            else:
-                source = self.filepath
-            obj = camera.camera_from_file(scene, source)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        if self.from_library:
+            lib = libraries.footage_library(scene)
+            if not lib.camera:
+                raise VideoSpritesError(f"library {os.path.basename(lib.path)} records no camera")
+            source = Camera.from_json(lib.camera, source=f"library {os.path.basename(lib.path)}")
+        else:
+            source = self.filepath
+        obj = camera.camera_from_file(scene, source)
         self.report({"INFO"}, f"scene camera: {obj.name}, {scene.render.resolution_x}x{scene.render.resolution_y}")
         return {"FINISHED"}
 

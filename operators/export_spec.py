@@ -15,6 +15,7 @@ from bpy_extras.io_utils import ExportHelper
 from ..core.errors import VideoSpritesError
 from ..core.io.atomic import atomic_write_json
 from ..scene import actors, spec_from_scene
+from ._report import report_error, reports_errors
 from .solve import point_at_error
 
 
@@ -42,6 +43,7 @@ class VIDEO_SPRITES_OT_export_spec(bpy.types.Operator, ExportHelper):
             return False
         return True
 
+    @reports_errors(before=point_at_error)
     def execute(self, context):
         scene = context.scene
         settings = scene.video_sprites
@@ -54,13 +56,8 @@ class VIDEO_SPRITES_OT_export_spec(bpy.types.Operator, ExportHelper):
             data = dict(made.data)
             data["actors"] = [dict(a, library=_relative(a["library"], folder)) for a in data["actors"]]
             atomic_write_json(path, data)
-        except VideoSpritesError as err:
-            point_at_error(context, err)
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
         except OSError as err:
-            self.report({"ERROR"}, f"cannot write {path}: {err.strerror or err}")
-            return {"CANCELLED"}
+            return report_error(self, f"cannot write {path}: {err.strerror or err}")
         self.report({"INFO"}, f"wrote {path} ({len(data['actors'])} actor(s), "
                               f"{len(data.get('constraints', []))} constraint(s))")
         return {"FINISHED"}

@@ -13,11 +13,11 @@ import os
 import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty
 
-from ..core.errors import VideoSpritesError
 from ..core.transitions.find import STRUCTURE_PNG, find_transitions, labels_path
 from ..scene.images import load_structure_image, show_image
 from ..scene.libraries import active_library
 from ._job import BackgroundJob, library_job_poll
+from ._report import report_error, reports_errors
 
 
 class VIDEO_SPRITES_OT_find_transitions(BackgroundJob, bpy.types.Operator):
@@ -86,15 +86,11 @@ class VIDEO_SPRITES_OT_show_transitions(bpy.types.Operator):
             return False
         return True
 
+    @reports_errors
     def execute(self, context):
-        try:
-            _, path = active_library(context)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        _, path = active_library(context)
         if not os.path.isfile(os.path.join(path, "transitions", STRUCTURE_PNG)):
-            self.report({"ERROR"}, f"{path} has no transitions yet; run Find Transitions first")
-            return {"CANCELLED"}
+            return report_error(self, f"{path} has no transitions yet; run Find Transitions first")
         image = load_structure_image(path)
         context.window_manager.video_sprites_transitions.image_name = image.name
         if not show_image(context, image):

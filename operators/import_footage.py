@@ -14,6 +14,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 
 from ..core.errors import VideoSpritesError
 from ..core.extraction.extract import ExtractOptions, extract, library_paths
+from ..core.io.atomic import probe_writable
 from ..scene.libraries import add_library
 from ._job import BackgroundJob, job_idle
 
@@ -51,10 +52,12 @@ def check_library_folder(folder):
             break
         missing.append(probe)
         probe = parent
-    if not os.access(probe, os.W_OK | os.X_OK):
+    try:
+        probe_writable(probe)
+    except OSError as err:
         doing = "cannot be created in" if missing else "is not writable:"
-        raise VideoSpritesError(f"library folder {folder} {doing} {probe} (no permission to write there); "
-                                "choose another Library Folder", path=folder)
+        raise VideoSpritesError(f"library folder {folder} {doing} {probe} (cannot write there: {err.strerror}); "
+                                "choose another Library Folder", path=folder) from None
     return list(reversed(missing))
 
 

@@ -21,6 +21,7 @@ from ..core.transitions.labelling import LabelSession
 from ..scene.images import rgba_to_image, show_image
 from ..scene.libraries import active_library
 from ._job import BackgroundJob, job_idle, library_job_poll
+from ._report import report_error, reports_errors
 
 PAIR_IMAGE = "VS Transition Pair"
 HOTKEYS = "Label Transitions: A accept, R reject, S skip, T retrain, Esc done"
@@ -167,7 +168,7 @@ class VIDEO_SPRITES_OT_label_transitions(BackgroundJob, bpy.types.Operator):
                 bpy.ops.video_sprites.retrain_transitions("INVOKE_DEFAULT")
                 return {"RUNNING_MODAL"}
         except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
+            report_error(self, err)  # the session goes on: the next key may work
         _show_pair(context, session)
         return {"RUNNING_MODAL"}
 
@@ -189,16 +190,13 @@ class VIDEO_SPRITES_OT_label_pair(bpy.types.Operator):
     def poll(cls, context):
         return job_idle(cls, context)
 
+    @reports_errors
     def execute(self, context):
-        try:
-            session = _session_or_error(context)
-            if self.action == "SKIP":
-                session.skip()
-            else:
-                session.label(self.action == "ACCEPT")
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        session = _session_or_error(context)
+        if self.action == "SKIP":
+            session.skip()
+        else:
+            session.label(self.action == "ACCEPT")
         _show_pair(context, session)
         return {"FINISHED"}
 
@@ -236,12 +234,9 @@ class VIDEO_SPRITES_OT_end_labelling(bpy.types.Operator):
     def poll(cls, context):
         return job_idle(cls, context)
 
+    @reports_errors
     def execute(self, context):
-        try:
-            _, path = active_library(context)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        _, path = active_library(context)
         _sessions.pop(path, None)
         state = context.window_manager.video_sprites_transitions
         state.label_library = ""

@@ -16,6 +16,7 @@ from bpy.props import IntProperty, StringProperty
 from ..core.errors import VideoSpritesError
 from ..scene import frame_rate
 from ..scene.libraries import add_library, library_abspath, library_item, open_library, remove_library, stored_path
+from ._report import reports_errors
 
 
 def _row(context, index):
@@ -65,15 +66,12 @@ class VIDEO_SPRITES_OT_add_library(bpy.types.Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    @reports_errors(prefix=lambda op: f"cannot add {op.directory or 'the folder'}")
     def execute(self, context):
         scene = context.scene
-        try:
-            folder = _chosen_folder(self)
-            before = {library_abspath(item) for item in scene.video_sprites.libraries}
-            item = add_library(scene, folder)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, f"cannot add {self.directory or 'the folder'}: {err}")
-            return {"CANCELLED"}
+        folder = _chosen_folder(self)
+        before = {library_abspath(item) for item in scene.video_sprites.libraries}
+        item = add_library(scene, folder)
         if folder in before:
             self.report({"INFO"}, f"{folder} is already listed as {item.name!r}; selected it")
         else:
@@ -95,16 +93,13 @@ class VIDEO_SPRITES_OT_remove_library(bpy.types.Operator):
     def poll(cls, context):
         return _has_rows(cls, context)
 
+    @reports_errors
     def execute(self, context):
         scene = context.scene
-        try:
-            index, item = _row(context, self.index)
-            users = [obj.name for obj in scene.objects
-                     if obj.video_sprites_actor.is_actor and obj.video_sprites_actor.library == item.name]
-            name = remove_library(scene, index)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        index, item = _row(context, self.index)
+        users = [obj.name for obj in scene.objects
+                 if obj.video_sprites_actor.is_actor and obj.video_sprites_actor.library == item.name]
+        name = remove_library(scene, index)
         if users:
             self.report({"WARNING"}, f"removed {name!r} from the list; actors still use it: {', '.join(users)}")
         else:
@@ -129,12 +124,9 @@ class VIDEO_SPRITES_OT_relink_library(bpy.types.Operator):
     def poll(cls, context):
         return _has_rows(cls, context)
 
+    @reports_errors
     def invoke(self, context, event):
-        try:
-            _, item = _row(context, self.index)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        _, item = _row(context, self.index)
         # Start the browser near the old place, which is often next to the new one.
         old = library_abspath(item)
         parent = os.path.dirname(old) if old else ""
@@ -143,18 +135,15 @@ class VIDEO_SPRITES_OT_relink_library(bpy.types.Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    @reports_errors(prefix=lambda op: f"cannot relink to {op.directory or 'the folder'}")
     def execute(self, context):
         settings = context.scene.video_sprites
-        try:
-            index, item = _row(context, self.index)
-            folder = _chosen_folder(self)
-            for k, other in enumerate(settings.libraries):
-                if k != index and library_abspath(other) == folder:
-                    raise VideoSpritesError(f"{folder} is already listed as {other.name!r}")
-            lib = open_library(folder)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, f"cannot relink to {self.directory or 'the folder'}: {err}")
-            return {"CANCELLED"}
+        index, item = _row(context, self.index)
+        folder = _chosen_folder(self)
+        for k, other in enumerate(settings.libraries):
+            if k != index and library_abspath(other) == folder:
+                raise VideoSpritesError(f"{folder} is already listed as {other.name!r}")
+        lib = open_library(folder)
         item.path = stored_path(folder)
         item.count = len(lib)
         settings.active_library = index
@@ -176,24 +165,21 @@ class VIDEO_SPRITES_OT_match_frame_rate(bpy.types.Operator):
     def poll(cls, context):
         return _has_rows(cls, context)
 
+    @reports_errors
     def execute(self, context):
         scene = context.scene
-        try:
-            if self.library:
-                item = library_item(scene, self.library)
-                if item is None:
-                    raise VideoSpritesError(f"no library named {self.library!r} is listed on the scene")
-            else:
-                _, item = _row(context, -1)
-            path = library_abspath(item)
-            if not path or not os.path.isdir(path):
-                raise VideoSpritesError(f"the folder of library {item.name!r} ({path or 'not set'}) is gone; "
-                                        "relink it in the Libraries list", path=path)
-            fps = open_library(path).fps
-            whole, base = frame_rate.render_rate(fps)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        if self.library:
+            item = library_item(scene, self.library)
+            if item is None:
+                raise VideoSpritesError(f"no library named {self.library!r} is listed on the scene")
+        else:
+            _, item = _row(context, -1)
+        path = library_abspath(item)
+        if not path or not os.path.isdir(path):
+            raise VideoSpritesError(f"the folder of library {item.name!r} ({path or 'not set'}) is gone; "
+                                    "relink it in the Libraries list", path=path)
+        fps = open_library(path).fps
+        whole, base = frame_rate.render_rate(fps)
         render = scene.render
         before = render.fps / render.fps_base
         render.fps, render.fps_base = whole, base

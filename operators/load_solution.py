@@ -13,6 +13,7 @@ from bpy_extras.io_utils import ImportHelper
 from ..core.errors import VideoSpritesError
 from ..core.io.solution_file import load_solution
 from ..scene import actors, apply_solution, constraint_rows, frame_rate, libraries
+from ._report import reports_errors
 
 
 def check_solution_fits(scene, solution, source):
@@ -60,15 +61,12 @@ class VIDEO_SPRITES_OT_load_solution(bpy.types.Operator, ImportHelper):
             return False
         return True
 
+    @reports_errors
     def execute(self, context):
         scene = context.scene
         path = os.path.abspath(bpy.path.abspath(self.filepath))
-        try:
-            solution = load_solution(path)
-            missing, warnings = check_solution_fits(scene, solution, path)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        solution = load_solution(path)
+        missing, warnings = check_solution_fits(scene, solution, path)
         kept = [a for a in solution.actors if a.name not in missing]
         apply_solution.apply_tracks(scene, kept)
         apply_solution.store_solution(scene, solution, constraint_rows.constraint_sources(scene))

@@ -10,6 +10,7 @@ from bpy_extras.io_utils import ImportHelper
 from ..core.errors import VideoSpritesError
 from ..core.playback.bake import plate_path
 from ..scene import libraries, plate
+from ._report import reports_errors
 
 
 class VIDEO_SPRITES_OT_set_plate(bpy.types.Operator, ImportHelper):
@@ -29,22 +30,19 @@ class VIDEO_SPRITES_OT_set_plate(bpy.types.Operator, ImportHelper):
             return self.execute(context)
         return ImportHelper.invoke(self, context, event)
 
+    @reports_errors
     def execute(self, context):
         scene = context.scene
-        try:
-            if self.from_library:
-                lib = libraries.footage_library(scene)
-                path = plate_path(lib)
-                if path is None:
-                    raise VideoSpritesError(f"library {os.path.basename(lib.path)} has no background.png (made by "
-                                            "an older version, or footage without a still background); pick "
-                                            "an image instead")
-            else:
-                path = self.filepath
-            warnings = plate.set_plate(scene, path)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        if self.from_library:
+            lib = libraries.footage_library(scene)
+            path = plate_path(lib)
+            if path is None:
+                raise VideoSpritesError(f"library {os.path.basename(lib.path)} has no background.png (made by "
+                                        "an older version, or footage without a still background); pick "
+                                        "an image instead")
+        else:
+            path = self.filepath
+        warnings = plate.set_plate(scene, path)
         for w in warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, f"plate: {os.path.basename(path)}")

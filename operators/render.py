@@ -14,6 +14,7 @@ from ..core.errors import VideoSpritesError
 from ..core.pictures.contact_sheet import write_contact_sheet
 from ..scene import render
 from ._job import job_idle
+from ._report import reports_errors
 
 
 class VIDEO_SPRITES_OT_render_animation(bpy.types.Operator):
@@ -48,27 +49,18 @@ class VIDEO_SPRITES_OT_render_animation(bpy.types.Operator):
         self.report({"INFO"}, f"rendered {len(paths)} frames into {out}")
         return {"FINISHED"}
 
+    @reports_errors
     def execute(self, context):
+        self._start(context)
         try:
-            self._start(context)
             while True:
                 next(self._steps)
         except StopIteration as end:
-            try:
-                return self._finish(context, end.value)
-            except VideoSpritesError as err:
-                self.report({"ERROR"}, str(err))
-                return {"CANCELLED"}
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+            return self._finish(context, end.value)
 
+    @reports_errors
     def invoke(self, context, event):
-        try:
-            self._start(context)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        self._start(context)
         wm = context.window_manager
         job = wm.video_sprites_job
         job.running, job.label, job.progress, job.message, job.error = True, "Render", 0.0, "", ""
@@ -77,6 +69,7 @@ class VIDEO_SPRITES_OT_render_animation(bpy.types.Operator):
         wm.progress_begin(0, 1000)
         return {"RUNNING_MODAL"}
 
+    @reports_errors
     def modal(self, context, event):
         if event.type == "ESC" and event.value == "PRESS":
             self.cancel(context)
@@ -88,15 +81,10 @@ class VIDEO_SPRITES_OT_render_animation(bpy.types.Operator):
             done, total, frame = next(self._steps)
         except StopIteration as end:
             self._end(context)
-            try:
-                return self._finish(context, end.value)
-            except VideoSpritesError as err:
-                self.report({"ERROR"}, str(err))
-                return {"CANCELLED"}
-        except VideoSpritesError as err:
-            self._end(context)
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+            return self._finish(context, end.value)
+        except VideoSpritesError:
+            self._end(context)  # the render stopped: no more timer ticks
+            raise
         wm = context.window_manager
         wm.video_sprites_job.progress = done / total
         wm.video_sprites_job.message = f"frame {frame} ({done} of {total})"

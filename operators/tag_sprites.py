@@ -12,6 +12,7 @@ from bpy.props import BoolProperty, EnumProperty
 from ..core.errors import VideoSpritesError
 from ..core.io.tags import tag_frames, untag
 from ..scene import browser, images, libraries
+from ._report import reports_errors
 
 
 def _poll_browsing(cls, context):
@@ -36,22 +37,15 @@ class VIDEO_SPRITES_OT_browse_sprites(bpy.types.Operator):
             return False
         return True
 
+    @reports_errors
     def execute(self, context):
         state = context.window_manager.video_sprites_browser
         obj = context.active_object
         name = obj.video_sprites_actor.library if obj is not None and obj.video_sprites_actor.is_actor else ""
         if not name:
-            try:
-                name = libraries.active_library(context)[0].name
-            except VideoSpritesError as err:
-                self.report({"ERROR"}, str(err))
-                return {"CANCELLED"}
+            name = libraries.active_library(context)[0].name
         state.library = name
-        try:
-            _, lib = browser.browsed_library(context, state)
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        _, lib = browser.browsed_library(context, state)
         if state.sprite >= len(lib):
             state.sprite = 0
         image = browser.show_sprite(context, state)
@@ -99,23 +93,20 @@ class VIDEO_SPRITES_OT_tag_range(bpy.types.Operator):
     def poll(cls, context):
         return _poll_browsing(cls, context)
 
+    @reports_errors
     def execute(self, context):
         state = context.window_manager.video_sprites_browser
         a, b = state.range_start, state.range_end
-        try:
-            item, _ = browser.browsed_library(context, state)
-            path = libraries.library_abspath(item)
-            if b < a:
-                raise VideoSpritesError(f"the range {a}-{b} ends before it starts; mark From and To again")
-            if self.remove:
-                left = untag(path, state.tag, [(a, b)])
-                message = f"took frames {a}-{b} out of tag {state.tag!r}: {left} sprites left"
-            else:
-                added, total = tag_frames(path, state.tag, [(a, b)])
-                message = f"tagged {added} more sprites {state.tag!r} (frames {a}-{b}); {total} in all"
-        except VideoSpritesError as err:
-            self.report({"ERROR"}, str(err))
-            return {"CANCELLED"}
+        item, _ = browser.browsed_library(context, state)
+        path = libraries.library_abspath(item)
+        if b < a:
+            raise VideoSpritesError(f"the range {a}-{b} ends before it starts; mark From and To again")
+        if self.remove:
+            left = untag(path, state.tag, [(a, b)])
+            message = f"took frames {a}-{b} out of tag {state.tag!r}: {left} sprites left"
+        else:
+            added, total = tag_frames(path, state.tag, [(a, b)])
+            message = f"tagged {added} more sprites {state.tag!r} (frames {a}-{b}); {total} in all"
         browser.show_sprite(context, state)
         self.report({"INFO"}, message)
         return {"FINISHED"}

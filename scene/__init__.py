@@ -9,6 +9,8 @@ this package turns Blender data into plain data and back:
 - :mod:`.actors`: sprite actor planes, their material and preview image.
 - :mod:`.spec_from_scene`: actors, curves, empties and markers -> the spec dict ``solve`` reads.
 - :mod:`.apply_solution`: solved tracks -> keyframes; the stored solution and its cost rows.
+- :mod:`.solve`: plan, run and apply a solve (the Solve operator and ``animate``).
+- :mod:`.bake`: plan, run and apply a bake into the scene's Bake Folder.
 - :mod:`.preview`: the frame-change handler that shows each actor's current sprite.
 - :mod:`.browser`: the tagging tool's sprite browser.
 """

@@ -20,6 +20,7 @@ import bpy
 import numpy as np
 
 from ..core.errors import VideoSpritesError
+from ..core.io.solution_file import Solution, validate_track
 from ..core.pictures.plot import convergence_plot
 from . import actors, keyframes, preview
 from .images import rgba_to_image
@@ -34,19 +35,7 @@ CONVERGENCE_IMAGE = "VS Convergence"
 def _checked(track):
     """``(name, frames, sprites, positions)`` of a track, or VideoSpritesError naming the actor."""
     name = str(track.name)
-    frames = np.asarray(track.frames, np.int64).ravel()
-    sprites = np.asarray(track.sprites, np.int64).ravel()
-    positions = np.asarray(track.positions, np.float64)
-    n = frames.size
-    if sprites.shape != (n,) or positions.shape != (n, 2):
-        raise VideoSpritesError(f"actor {name!r}: the solved track has {n} frames, {sprites.size} sprites and "
-                                f"positions of shape {positions.shape}", actor=name)
-    if n > 1 and np.any(np.diff(frames) <= 0):
-        raise VideoSpritesError(f"actor {name!r}: the solved frames do not increase", actor=name)
-    if np.any(sprites < 0) or not np.all(np.isfinite(positions)):
-        raise VideoSpritesError(f"actor {name!r}: the solved track holds a negative sprite or a position that "
-                                "is not finite", actor=name)
-    return name, frames, sprites, positions
+    return (name, *validate_track(name, track.frames, track.sprites, track.positions))
 
 
 def apply_tracks(scene, tracks, previous=None, image_limit=None, left=None):
@@ -56,7 +45,7 @@ def apply_tracks(scene, tracks, previous=None, image_limit=None, left=None):
     ----------
     scene : bpy.types.Scene
     tracks : iterable
-        Objects with ``name``, ``frames`` (int, (n,), increasing scene frames),
+        Objects with ``name``, ``frames`` (int, (n,), consecutive scene frames),
         ``sprites`` (int, (n,)) and ``positions`` (float, (n, 2), metres on the
         ground), e.g. :class:`core.io.solution_file.ActorSolution`. Each goes to the
         actor object of that name; tracks without one are skipped (the artist
@@ -79,7 +68,8 @@ def apply_tracks(scene, tracks, previous=None, image_limit=None, left=None):
     Raises
     ------
     VideoSpritesError
-        Naming the actor, for a malformed track; nothing is keyed then.
+        Naming the actor, for a malformed track
+        (:func:`core.io.solution_file.validate_track`); nothing is keyed then.
     """
     checked = [_checked(t) for t in tracks]
     keyed = []
@@ -205,8 +195,6 @@ def stored_solution(scene):
     VideoSpritesError
         When the text datablock holds no valid solution (e.g. edited by hand).
     """
-    from ..core.io.solution_file import Solution
-
     name = scene.video_sprites.solution_text
     text = bpy.data.texts.get(name) if name else None
     if text is None:

@@ -11,6 +11,10 @@ the sequence has no image. The solve's ``delta_location`` keys move it and
 its Locked Track faces the camera, so a baked .blend renders with neither the
 add-on's handlers nor its drivers: only images (relative paths) and keys.
 
+The folder is the scene's Bake Folder setting (``//sprites``, beside the
+.blend, unless the artist picks another; :func:`scene_bake_folder`), for the
+Bake button and ``animate`` alike.
+
 The work is split for the background operator: :func:`plan_bake` reads the
 scene (main thread), :func:`run_bake` writes files (any thread, no bpy),
 :func:`apply_bake` updates the scene (main thread).
@@ -23,6 +27,7 @@ from dataclasses import dataclass
 import bpy
 
 from ..core.errors import VideoSpritesError
+from ..core.io.atomic import probe_writable
 from ..core.playback.bake import read_bake, stage_actor, track_digest
 from ..core.progress import check_cancel
 from . import actors, keyframes, materials
@@ -30,8 +35,9 @@ from .apply_solution import stored_solution
 from .libraries import actor_library, stored_path
 
 __all__ = ["bake_scene", "bake_state", "plan_bake", "run_bake", "apply_bake", "unbake", "baked_folder",
-           "BakePlan", "DEFAULT_FOLDER"]
+           "scene_bake_folder", "bake_root", "BakePlan", "DEFAULT_FOLDER"]
 
+#: the Bake Folder setting's default (``properties.py``), and the folder when the setting is blank
 DEFAULT_FOLDER = "//sprites"
 _HIDE_PATHS = ("hide_render", "hide_viewport")
 
@@ -59,6 +65,43 @@ def _folder_abspath(folder):
     return os.path.normpath(os.path.abspath(bpy.path.abspath(folder)))
 
 
+def scene_bake_folder(scene):
+    """The folder a bake of ``scene`` writes into, as set: its Bake Folder (``//sprites`` when blank)."""
+    return scene.video_sprites.bake_folder or DEFAULT_FOLDER
+
+
+def _check_parent(root):
+    parent = os.path.dirname(root)
+    if not os.path.isdir(root) and not os.path.isdir(parent):
+        raise VideoSpritesError(f"cannot bake into {root}: folder {parent} does not exist", path=root)
+
+
+def bake_root(scene, folder=None):
+    """The absolute folder a bake of ``scene`` writes into, checked before anything is solved or written.
+
+    Parameters
+    ----------
+    scene : bpy.types.Scene
+    folder : str, optional
+        Default :func:`scene_bake_folder`.
+
+    Raises
+    ------
+    VideoSpritesError
+        A folder relative to an unsaved .blend, one whose parent does not
+        exist, or one nothing can be written into.
+    """
+    root = _folder_abspath(scene_bake_folder(scene) if folder is None else folder)
+    _check_parent(root)
+    where = root if os.path.isdir(root) else os.path.dirname(root)
+    try:
+        probe_writable(where)
+    except OSError as err:
+        raise VideoSpritesError(f"cannot bake into {root}: {where} is not writable ({err.strerror})",
+                                path=root) from None
+    return root
+
+
 def _solved_actors(scene, objects):
     solution = stored_solution(scene)
     if solution is None:
@@ -77,8 +120,10 @@ def _solved_actors(scene, objects):
     return out
 
 
-def plan_bake(scene, objects=None, folder=DEFAULT_FOLDER):
+def plan_bake(scene, objects=None, folder=None):
     """What :func:`run_bake` should write: one :class:`BakePlan` per solved actor.
+
+    ``folder`` defaults to the scene's Bake Folder (:func:`scene_bake_folder`).
 
     Raises
     ------
@@ -87,15 +132,13 @@ def plan_bake(scene, objects=None, folder=DEFAULT_FOLDER):
         opened (naming the actor), a folder relative to an unsaved .blend or
         whose parent does not exist.
     """
-    root = _folder_abspath(folder)
+    root = _folder_abspath(scene_bake_folder(scene) if folder is None else folder)
     plans = []
     for obj, track in _solved_actors(scene, objects):
         _item, library = actor_library(obj, scene=scene)
         plans.append(BakePlan(obj.name, track, library, os.path.join(root, bpy.path.clean_name(obj.name)),
                               bool(scene.video_sprites.dissolve_jumps)))
-    parent = os.path.dirname(root)
-    if not os.path.isdir(root) and not os.path.isdir(parent):
-        raise VideoSpritesError(f"cannot bake into {root}: folder {parent} does not exist", path=root)
+    _check_parent(root)
     return plans
 
 
@@ -178,7 +221,7 @@ def apply_bake(scene, plans, records):
     return objs
 
 
-def bake_scene(scene, objects=None, folder=DEFAULT_FOLDER, progress=None, cancel=None):
+def bake_scene(scene, objects=None, folder=None, progress=None, cancel=None):
     """Bake every solved actor of ``scene`` (or of ``objects``) into ``folder/<actor name>/``.
 
     Parameters
@@ -186,8 +229,9 @@ def bake_scene(scene, objects=None, folder=DEFAULT_FOLDER, progress=None, cancel
     scene : bpy.types.Scene
     objects : iterable of bpy.types.Object, optional
         Actors to bake; every actor with a stored solution by default.
-    folder : str
-        ``//`` relative to the .blend (which must then be saved) or absolute.
+    folder : str, optional
+        ``//`` relative to the .blend (which must then be saved) or absolute;
+        default the scene's Bake Folder (:func:`scene_bake_folder`).
     progress, cancel : callable, optional
         See :mod:`core.progress`.
 

@@ -20,7 +20,7 @@ import shutil
 import bpy
 
 from ..core.errors import VideoSpritesError
-from ..core.io.atomic import make_temp
+from ..core.io.atomic import make_temp, probe_writable
 from ..core.progress import check_cancel, report
 from . import actors, plate
 from .bake import bake_state
@@ -155,10 +155,9 @@ def _output_folder(out_dir):
         raise VideoSpritesError(f"cannot render into {out}: folder {parent} does not exist", path=out)
     if os.path.exists(out) and not os.path.isdir(out):
         raise VideoSpritesError(f"cannot render into {out}: it is a file", path=out)
-    # A real probe: os.access says yes to root even in a read-only or immutable folder.
     where = out if os.path.isdir(out) else parent
     try:
-        os.rmdir(make_temp(where, ".probe.", ".tmp", directory=True))
+        probe_writable(where)
     except OSError as err:
         raise VideoSpritesError(f"cannot render into {out}: {where} is not writable ({err.strerror})",
                                 path=out) from None

@@ -22,14 +22,14 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..core.errors import VideoSpritesError
-from ..properties import CONSTRAINT_KINDS
+from ..core.spec.parse import follow_loop
 from .actors import delta_to_world
+from .constraint_rows import label as _label
 from .frame_rate import fmt_fps, rates_agree, scene_fps
 from .libraries import actor_library, library_abspath
 
 __all__ = ["SceneSpec", "spec_from_scene"]
 
-_KIND_LABEL = {item[0]: item[1] for item in CONSTRAINT_KINDS}
 # Ground points closer than this are one point (1 micrometre): a curve drawn
 # straight up projects onto repeats of the same spot.
 _SAME_POINT = 1e-6
@@ -57,10 +57,6 @@ class SceneSpec:
     objects: tuple
     sources: dict
     warnings: tuple = field(default=())
-
-
-def _label(con):
-    return con.name or _KIND_LABEL.get(con.kind, con.kind.title())
 
 
 def _fail(obj, con, message, **extra):
@@ -467,26 +463,13 @@ def _follow_checks(exports):
     for ex in exports:
         if ex.con.kind == "FOLLOW":
             follows.setdefault(ex.obj.name, []).append(ex)
-    # Depth-first search for a cycle in "follows"; names the loop.
-    state = {}
-
-    def visit(name, trail):
-        state[name] = 1
-        for ex in follows.get(name, []):
-            leader = ex.entry["relative_to"]
-            if state.get(leader) == 1:
-                path = trail + [name]
-                loop = path[path.index(leader):] + [leader]
-                text = " follows ".join(f"'{n}'" for n in loop)
-                _fail(ex.obj, ex.con, f"actors follow each other in a loop ({text}): a formation needs a leader "
-                                      "that follows nobody; disable one of these Follow constraints")
-            if state.get(leader) is None:
-                visit(leader, trail + [name])
-        state[name] = 2
-
-    for name in sorted(follows):
-        if state.get(name) is None:
-            visit(name, [])
+    # The rule is core's (parse_spec refuses a loop too); here it is worded for the panel.
+    found = follow_loop((ex.obj.name, ex.entry["relative_to"], ex) for ex in exports if ex.con.kind == "FOLLOW")
+    if found is not None:
+        loop, ex = found
+        text = " follows ".join(f"'{n}'" for n in loop)
+        _fail(ex.obj, ex.con, f"actors follow each other in a loop ({text}): a formation needs a leader "
+                              "that follows nobody; disable one of these Follow constraints")
     keep = {}
     for ex in exports:
         if ex.entry.get("type") == "collision":

@@ -13,18 +13,20 @@ after the subcommand (the handler opens it). Under the bpy module the add-on
 is not installed: the handler registers it from this package for the run, so
 the .blend's actor settings read.
 
-Stages, each printed with its time: open, solve (core's optimizer on the spec
-the scene makes, keyed onto the actors and stored in the .blend), bake (image
-sequences beside the .blend), save (a copy written next to the .blend, then
-renamed over it), and with ``--render`` the frames (PNG), an MP4 and a contact
-sheet.
+Stages, each printed with its time: open, solve (the Solve button's path,
+:mod:`scene.solve`: core's optimizer on the spec the scene makes, keyed onto
+the actors and stored in the .blend), bake (image sequences into the scene's
+Bake Folder, as the Bake button writes them: ``//sprites`` beside the .blend
+unless the scene says otherwise), save (a copy written next to the .blend,
+then renamed over it), and with ``--render`` the frames (PNG), an MP4 and a
+contact sheet.
 
 Nothing is lost on the way: bad input is found before the solve where it can
-be (the file, the output folder, the camera), and is one line and a non-zero
-exit. The .blend is replaced only by a complete copy, after the bake; Ctrl-C
-before that leaves it as it was (exit 130). Ctrl-C while rendering keeps the
-saved, solved .blend; the render folder keeps what it had (frames appear only
-once all of them are rendered).
+be (the file, the output folder, the bake folder, the camera), and is one
+line and a non-zero exit. The .blend is replaced only by a complete copy,
+after the bake; Ctrl-C before that leaves it as it was (exit 130). Ctrl-C
+while rendering keeps the saved, solved .blend; the render folder keeps what
+it had (frames appear only once all of them are rendered).
 """
 
 import os
@@ -36,10 +38,12 @@ import time
 from dataclasses import dataclass, field
 
 from ...core.errors import Cancelled, VideoSpritesError
+from ...core.io.atomic import make_temp, probe_writable
 
 __all__ = ["HELP", "add_arguments", "run", "animate", "AnimateReport", "parse_frames"]
 
-HELP = "solve every sprite actor of a .blend, bake the sprites, save it, and optionally render frames and an MP4"
+HELP = ("solve every sprite actor of a .blend, bake the sprites into its Bake Folder (//sprites unless the scene "
+        "sets another), save it, and optionally render frames and an MP4")
 
 #: subfolders and files written under ``--render OUT_DIR``
 FRAMES_DIR = "frames"
@@ -47,8 +51,6 @@ MOVIE_NAME = "animation.mp4"
 SHEET_NAME = "contact_sheet.png"
 #: frames on the contact sheet, at most (4 rows of 4)
 SHEET_FRAMES = 16
-#: where the bake writes, relative to the .blend
-BAKE_FOLDER = "//sprites"
 
 
 def parse_frames(text):
@@ -171,14 +173,15 @@ def _check_blend(path):
     if head != b"BLENDER" and head[:4] != b"\x28\xb5\x2f\xfd" and head[:2] != b"\x1f\x8b":
         _fail(f"{path}: not a .blend file (it does not start like one)", path)
     folder = os.path.dirname(path)
-    if not os.access(folder, os.W_OK):
-        _fail(f"{path}: its folder is not writable, so the solved scene cannot be saved beside it", path)
+    try:
+        probe_writable(folder)
+    except OSError as err:
+        _fail(f"{path}: its folder is not writable ({err.strerror}), so the solved scene cannot be saved beside it",
+              path)
 
 
 def _check_output(out_dir):
     """The render folder exists or can be made, and is writable; checked before solving."""
-    from ...core.io.atomic import make_temp
-
     out = os.path.abspath(out_dir)
     if os.path.exists(out) and not os.path.isdir(out):
         _fail(f"cannot render into {out_dir}: it is a file", out_dir)
@@ -187,9 +190,8 @@ def _check_output(out_dir):
         probe = os.path.dirname(probe)
     if not os.path.isdir(probe):
         _fail(f"cannot render into {out_dir}: {probe} is a file, not a folder", out_dir)
-    # A real write: os.access says yes to root even in a read-only folder.
     try:
-        os.rmdir(make_temp(probe, ".probe.", ".tmp", directory=True))
+        probe_writable(probe)
     except OSError as err:
         _fail(f"cannot render into {out_dir}: {probe} is not writable ({err.strerror})", out_dir)
     return out
@@ -269,8 +271,6 @@ def _save(path):
     """Write the open scene to a copy beside ``path``, then rename it over ``path``."""
     import bpy
 
-    from ...core.io.atomic import make_temp
-
     folder, base = os.path.split(path)
     fd, tmp = make_temp(folder, f".{base[:-6]}.animate-", ".blend")
     os.close(fd)
@@ -286,29 +286,6 @@ def _save(path):
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-
-
-def _solve(scene, seed, time_limit, log):
-    import bpy
-
-    from ...core.search.solve import solution_from_result, solve_animation
-    from ...core.spec.resolve import resolve_spec
-    from ...scene import apply_solution, libraries, spec_from_scene
-
-    made = spec_from_scene.spec_from_scene(scene, bpy.context.evaluated_depsgraph_get(), seed=seed,
-                                           time_limit=time_limit)
-    for warning in made.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
-    cache = {}
-    for actor in made.data["actors"]:
-        if actor["library"] not in cache:
-            cache[actor["library"]] = libraries.open_library(actor["library"])
-    resolved = resolve_spec(made.data, cache=cache)
-    result = solve_animation(resolved.spec, resolved.libraries, progress=log.progress())
-    solution = solution_from_result(result, resolved.paths)
-    apply_solution.apply_tracks(scene, solution.actors)
-    apply_solution.store_solution(scene, solution, made.sources)
-    return solution, made
 
 
 def animate(blend=None, render=None, frames=None, seed=None, time_limit=None, samples=None, engine=None,
@@ -380,6 +357,8 @@ def _stages(blend, out, frames, seed, time_limit, samples, engine, log, report):
     import bpy
 
     from ...scene import actors as actor_layer
+    from ...scene import bake as bake_layer
+    from ...scene import solve as solve_layer
 
     log.begin("open", blend)
     if os.path.normcase(os.path.abspath(bpy.data.filepath or "")) != os.path.normcase(blend) \
@@ -393,20 +372,25 @@ def _stages(blend, out, frames, seed, time_limit, samples, engine, log, report):
     if out is not None and scene.camera is None:
         _fail(f"{blend}: scene {scene.name!r} has no camera to render through; add one or set the scene "
               "camera", blend)
+    # The Bake button's folder rule, checked now rather than after the solve.
+    bake_root = bake_layer.bake_root(scene)
     log.end(f"scene {scene.name!r}: {len(objs)} actor(s), frames {scene.frame_start}-{scene.frame_end}, "
             f"{scene.render.fps / scene.render.fps_base:g} fps")
 
     log.begin("solve", f"{len(objs)} actor(s)")
-    solution, made = _solve(scene, seed, time_limit, log)
+    # The Solve button's path (scene.solve), headless: every actor, no live preview.
+    plan = solve_layer.plan_solve(scene, bpy.context.evaluated_depsgraph_get(), seed=seed, time_limit=time_limit)
+    for warning in plan.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    solution = solve_layer.run_solve(plan, progress=log.progress())
+    solve_layer.apply_solve(scene, plan, solution)
     unmet = f", unmet: {'; '.join(solution.unmet)}" if solution.unmet else ", every constraint met"
     log.end(f"total cost {solution.total_cost:.6g} after {solution.stats.get('iterations', 0)} iterations"
             f" (seed {solution.seed}){unmet}")
     report.solution = solution
 
-    from ...scene import bake as bake_layer
-
-    log.begin("bake", f"image sequences into {BAKE_FOLDER}")
-    records = bake_layer.bake_scene(scene, folder=BAKE_FOLDER, progress=log.progress())
+    log.begin("bake", f"image sequences into {bake_layer.scene_bake_folder(scene)} ({bake_root})")
+    records = bake_layer.bake_scene(scene, progress=log.progress())
     log.end(f"{len(records)} actor(s), {sum(r.count for r in records)} images")
 
     log.begin("save", blend)

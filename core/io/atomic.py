@@ -15,7 +15,7 @@ import shutil
 
 from ..errors import VideoSpritesError
 
-__all__ = ["make_temp", "atomic_write_bytes", "atomic_write_json", "atomic_directory"]
+__all__ = ["make_temp", "probe_writable", "atomic_write_bytes", "atomic_write_json", "atomic_directory"]
 
 
 _BINARY = getattr(os, "O_BINARY", 0)  # Windows: no newline translation
@@ -36,6 +36,27 @@ def make_temp(folder, prefix, suffix, directory=False):
         except FileExistsError:
             continue
     raise FileExistsError(f"no free temporary name in {folder}")
+
+
+def probe_writable(folder):
+    """Make and remove a hidden folder in ``folder``: proof that something can be written there.
+
+    A real write rather than ``os.access``: root passes ``os.access`` checks
+    even in a read-only or immutable folder, and a network or FUSE mount may
+    refuse a write its modes allow.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        An existing folder.
+
+    Raises
+    ------
+    OSError
+        When nothing can be made there (``strerror`` says why); callers word
+        the message for their front end.
+    """
+    os.rmdir(make_temp(os.fspath(folder), ".probe.", ".tmp", directory=True))
 
 
 def atomic_write_bytes(path, data):

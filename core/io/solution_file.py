@@ -3,7 +3,9 @@
 :class:`Solution` (one :class:`ActorSolution` of numpy arrays per actor) is a
 solved animation in memory; ``Solution.to_dict`` gives the file's JSON object,
 :func:`write_solution` writes it atomically and :func:`load_solution` reads and
-validates it. The format knows nothing of the search that made it:
+validates it; :func:`validate_track` is the rule for one actor's track that
+every reader of a track (this file, the Blender keys, the bake) checks. The
+format knows nothing of the search that made it:
 :func:`core.search.solve.solution_from_result` builds a Solution from a solve.
 """
 
@@ -17,7 +19,7 @@ from .atomic import atomic_write_json
 from .json_files import read_json
 
 __all__ = ["SOLUTION_FORMAT", "SOLUTION_VERSION", "ActorSolution", "Solution", "load_solution", "write_solution",
-           "jsonable"]
+           "validate_track", "jsonable"]
 
 SOLUTION_FORMAT = "video-sprites-solution"
 SOLUTION_VERSION = 1
@@ -155,6 +157,75 @@ class Solution:
         return _parse_solution(d, source)
 
 
+def validate_track(name, frames, sprites, positions=None, sprite_count=None, library=None, source=None):
+    """Check one actor's solved track and return it as arrays.
+
+    The rule for a track wherever one is read: at least one step; one sprite
+    (and one ground position, when given) per step; consecutive output
+    frames; sprites that exist (non-negative, and fewer than
+    ``sprite_count`` when given); finite positions.
+
+    Parameters
+    ----------
+    name : str
+        The actor, named in messages and in the error's ``actor``.
+    frames, sprites : array_like of int, (n,)
+    positions : array_like of float, (n, 2), optional
+    sprite_count : int, optional
+        Sprites in the actor's library.
+    library : str, optional
+        How messages name that library (its folder).
+    source : str, optional
+        The solution's file (or text): messages start ``solution SOURCE:``
+        and the error's ``path`` is it.
+
+    Returns
+    -------
+    frames, sprites : ndarray of int64, (n,)
+    positions : ndarray of float64, (n, 2), or None
+        None when no positions were given.
+
+    Raises
+    ------
+    VideoSpritesError
+        ``actor 'NAME': ...`` saying what is wrong and at which step.
+    """
+    head = f"actor {name!r}: " if source is None else f"solution {source}: actor {name!r}: "
+
+    def fail(msg):
+        raise VideoSpritesError(head + msg, actor=name, path=source)
+
+    frames = np.asarray(frames, np.int64).ravel()
+    sprites = np.asarray(sprites, np.int64).ravel()
+    n = frames.size
+    if positions is not None:
+        positions = np.asarray(positions, np.float64)
+    if sprites.shape != (n,) or (positions is not None and positions.shape != (n, 2)):
+        shape = "" if positions is None else f" and positions of shape {positions.shape}"
+        fail(f"the solved track has {n} frames, {sprites.size} sprites{shape}: it needs one sprite"
+             + ("" if positions is None else " and one [x, y] position") + " per frame")
+    if n == 0:
+        fail("the solved track has no frames")
+    steps = np.diff(frames)
+    bad = np.nonzero(steps != 1)[0]
+    if bad.size:
+        i = int(bad[0])
+        a, b = int(frames[i]), int(frames[i + 1])
+        how = "do not increase" if b <= a else "are not consecutive"
+        fail(f"steps {i} and {i + 1} are at frames {a} and {b}: frames must be consecutive, and {a} and {b} {how}")
+    if np.any(sprites < 0):
+        k = int(np.argmax(sprites < 0))
+        fail(f"step {k}: 'sprite' must be non-negative, got {int(sprites[k])}")
+    if sprite_count is not None and sprites.max() >= sprite_count:
+        k = int(np.argmax(sprites))
+        lib = "its library" if library is None else f"library {library}"
+        fail(f"the solution plays sprite {int(sprites[k])} (step {k}), but {lib} holds {sprite_count}; solve again")
+    if positions is not None and not np.all(np.isfinite(positions)):
+        k = int(np.argmax(~np.all(np.isfinite(positions), axis=1)))
+        fail(f"step {k}: the position {positions[k].tolist()} is not finite")
+    return frames, sprites, positions
+
+
 class _Bad:
     """Error messages for one part of a solution."""
 
@@ -229,22 +300,16 @@ def _parse_solution(d, source):
                     step.fail(f"'{key}' must be [x, y] (finite numbers), got {v!r}")
                 cols[key].append(v)
             cols["mirrored"].append(step.get(f, "mirrored", (bool,), "true or false"))
-        fr = np.asarray(cols["frame"], np.int64)
-        sprites = np.asarray(cols["sprite"], np.int64)
-        if np.any(sprites < 0):
-            bad.fail(f"step {int(np.argmax(sprites < 0))}: 'sprite' must be non-negative")
+        fr, sprites, positions = validate_track(name, cols["frame"], cols["sprite"], cols["position"],
+                                                source=source)
         if fr[0] != first:
             bad.fail(f"'first_frame' is {first} but the first step is at frame {int(fr[0])}")
-        gaps = np.nonzero(np.diff(fr) != 1)[0]
-        if gaps.size:
-            bad.fail(f"steps {int(gaps[0])} and {int(gaps[0]) + 1} are at frames {int(fr[gaps[0]])} and "
-                     f"{int(fr[gaps[0] + 1])}: frames must be consecutive")
         jumps = bad.get(a, "jumps", (dict,), "an object", None, required=False)
         if jumps is not None:
             for key, v in jumps.items():
                 if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
                     bad.fail(f"'jumps' entry {key!r} must be a number or null, got {v!r}")
-        actors.append(ActorSolution(name, lib, li, fr, sprites, np.asarray(cols["position"], np.float64),
+        actors.append(ActorSolution(name, lib, li, fr, sprites, positions,
                                     np.asarray(cols["velocity"], np.float64), np.asarray(cols["mirrored"], bool),
                                     jumps))
     costs = top.get(d, "costs", (list,), "a list", [], required=False)

@@ -40,6 +40,7 @@ from ..errors import VideoSpritesError
 from ..io.atomic import atomic_write_json, make_temp
 from ..io.json_files import read_json
 from ..io.library import BACKGROUND_PNG
+from ..io.solution_file import validate_track
 from ..progress import check_cancel, report
 from .dissolve import dissolve_jumps
 
@@ -161,18 +162,10 @@ def read_bake(folder):
 
 
 def _check_track(actor, library):
+    """``(name, frames, sprites)`` of a track this library can bake (the track rule is the solution file's)."""
     name = getattr(actor, "name", "?")
-    frames = np.asarray(actor.frames, np.int64).ravel()
-    sprites = np.asarray(actor.sprites, np.int64).ravel()
-    if frames.size == 0:
-        raise VideoSpritesError(f"actor {name!r}: the solution has no frames to bake", actor=name)
-    if sprites.shape != frames.shape:
-        raise VideoSpritesError(f"actor {name!r}: {frames.size} frames but {sprites.size} sprites", actor=name)
-    if frames.size > 1 and np.any(np.diff(frames) != 1):
-        raise VideoSpritesError(f"actor {name!r}: the solved frames are not consecutive", actor=name)
-    if sprites.min() < 0 or sprites.max() >= len(library):
-        raise VideoSpritesError(f"actor {name!r}: the solution plays sprite {int(sprites.max())}, but library "
-                                f"{library.path} holds {len(library)}; solve again", actor=name)
+    frames, sprites, _ = validate_track(name, actor.frames, actor.sprites, sprite_count=len(library),
+                                        library=library.path)
     if frames.size > 9999:
         raise VideoSpritesError(f"actor {name!r}: {frames.size} frames are more than a bake folder holds (9999)",
                                 actor=name)

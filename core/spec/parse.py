@@ -26,7 +26,7 @@ from ..io.json_files import read_json
 
 __all__ = ["ActorSpec", "LocationSpec", "PathSpec", "CollisionSpec", "FrameSpec", "LengthSpec",
            "SpeedSpec", "AnimationSpec", "CONSTRAINT_TYPES", "parse_spec", "load_spec_json",
-           "library_refs", "OPTIMIZER_DEFAULTS"]
+           "library_refs", "follow_loop", "OPTIMIZER_DEFAULTS"]
 
 
 @dataclass(frozen=True)
@@ -308,7 +308,9 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
     ------
     SpecError
         Naming the actor or constraint at fault, in the message and in the
-        fields ``actor`` (name), ``constraint`` (index) and ``constraint_id``.
+        fields ``actor`` (name), ``constraint`` (index) and ``constraint_id``;
+        also for formation followers that follow each other in a loop
+        (:func:`follow_loop`), naming the actors of the loop.
     """
     top = _Ctx("spec")
     if not isinstance(data, dict):
@@ -512,6 +514,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
         elif t == "speed":
             cons.append(SpeedSpec(k, ai, ctx.strength(c), ctx.number(c, "reference_speed", None, positive=True),
                                   id=cid))
+    _refuse_follow_loops(cons, actors)
     opt = dict(OPTIMIZER_DEFAULTS)
     raw_opt = data.get("optimizer", {})
     if not isinstance(raw_opt, dict):
@@ -536,6 +539,68 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
     if isinstance(s, bool) or not isinstance(s, int) or s < 0:
         top.fail(f"'seed' must be a non-negative integer, got {s!r}")
     return AnimationSpec(float(fps), tuple(actors), tuple(cons), int(s), opt)
+
+
+def follow_loop(links):
+    """The first loop of formation followers in ``links``, or None.
+
+    A formation needs a leader that follows nobody: followers are solved
+    after their leaders (:func:`core.search.replacement.formation_stages`),
+    and in a loop nobody comes first. The search is depth first over the
+    followers in name order, each one's links in the order given, so the same
+    links name the same loop.
+
+    Parameters
+    ----------
+    links : iterable of (str, str, object)
+        ``(follower, leader, item)`` per formation link (a location
+        constraint ``relative_to`` another actor); ``item`` is handed back.
+
+    Returns
+    -------
+    (list of str, object) or None
+        The loop's actors from the leader that closes it round to it again
+        (``["a", "b", "a"]``: a follows b follows a), and the ``item`` of the
+        link that closes it.
+    """
+    follows = {}
+    for follower, leader, item in links:
+        follows.setdefault(follower, []).append((leader, item))
+    state = {}  # 1: on the current trail, 2: done
+    for first in sorted(follows):
+        if first in state:
+            continue
+        # An explicit stack rather than recursion: a long chain of followers stays within Python's limit.
+        trail, stack = [first], [iter(follows[first])]
+        state[first] = 1
+        while stack:
+            step = next(stack[-1], None)
+            if step is None:
+                state[trail.pop()] = 2
+                stack.pop()
+                continue
+            leader, item = step
+            if state.get(leader) == 1:
+                return trail[trail.index(leader):] + [leader], item
+            if leader not in state:
+                state[leader] = 1
+                trail.append(leader)
+                stack.append(iter(follows.get(leader, ())))
+    return None
+
+
+def _refuse_follow_loops(cons, actors):
+    links = [(actors[c.actor].name, actors[c.relative_to].name, c) for c in cons
+             if isinstance(c, LocationSpec) and c.relative_to is not None]
+    found = follow_loop(links)
+    if found is None:
+        return
+    loop, c = found
+    who = actors[c.actor].name
+    text = " follows ".join(f"'{n}'" for n in loop)
+    _Ctx(f"actor {who!r}, constraint {c.index} (location)", actor=who, constraint=c.index,
+         constraint_id=c.id).fail(f"actors follow each other in a loop ({text}): a formation needs a leader that "
+                                  "follows nobody; drop the 'relative_to' of one of these location constraints")
 
 
 def _collision(ctx, c, k, names, actors, cid=None):

@@ -1,0 +1,201 @@
+"""Solve a scene: the one path the Solve button and ``animate`` both take (Section 4.2).
+
+The scene becomes a spec (:func:`.spec_from_scene.spec_from_scene`), its
+libraries are opened and the spec is checked against them
+(:func:`core.spec.resolve.resolve_spec`); core's optimizer
+(:func:`core.search.solve.solve_animation`) solves it; the solution is keyed
+onto the actors and stored in the .blend. The work is split like
+:mod:`.bake` for the background operator:
+
+- :func:`plan_solve` reads the scene (main thread) and refuses bad input,
+  naming the actor and constraint, before anything changes;
+- :func:`run_solve` solves (any thread, no bpy);
+- :func:`apply_solve` writes the result into the scene (main thread).
+
+The Solve operator runs them as a background job and shows improvements as
+they come (:class:`LiveView`: keys for what changed, preview images spread
+over timer ticks), putting the scene back when the solve fails; ``animate``
+runs them in a row, headless.
+"""
+
+from dataclasses import dataclass, field
+
+from ..core.errors import VideoSpritesError
+from ..core.search.solve import solution_from_result, solve_animation
+from ..core.spec.resolve import resolve_spec
+from . import actors, apply_solution, bake, libraries, preview, spec_from_scene
+
+__all__ = ["SolvePlan", "plan_solve", "run_solve", "apply_solve", "LiveView", "IMAGES_PER_TICK"]
+
+#: preview images a live update rewrites at once (about 4 ms at 128 x 128); the rest follow on the next
+#: timer ticks, so one update of a crowd of 64 stays within the viewport's 20 ms
+IMAGES_PER_TICK = 16
+
+
+@dataclass(frozen=True)
+class SolvePlan:
+    """What :func:`run_solve` solves (plain data, safe to hand to a worker thread).
+
+    Attributes
+    ----------
+    spec : core.spec.parse.AnimationSpec
+    libraries : list of core.io.library.Library
+        The libraries the spec's actors' indices refer to, open.
+    paths : list of str
+        Each library's folder, as the solution names it.
+    objects : tuple of str
+        The actor objects solved, in the spec's actor order.
+    sources : dict
+        Constraint id -> ``(object name, constraint name, kind)``, naming the
+        solution's cost rows after the constraint rows.
+    warnings : tuple of str
+        What the export did that the artist may not expect, one line each.
+    """
+
+    spec: object
+    libraries: list
+    paths: list
+    objects: tuple
+    sources: dict = field(default_factory=dict)
+    warnings: tuple = ()
+
+
+def plan_solve(scene, depsgraph=None, selected_only=False, seed=None, time_limit=None):
+    """The spec of ``scene`` with its libraries open, checked and ready to solve.
+
+    Parameters
+    ----------
+    scene : bpy.types.Scene
+    depsgraph : bpy.types.Depsgraph, optional
+        See :func:`.spec_from_scene.spec_from_scene`.
+    selected_only : bool
+        Solve the selected actors (and the actors their constraints name)
+        rather than all of the scene's.
+    seed, time_limit : optional
+        Override the scene's Seed and Time Limit.
+
+    Returns
+    -------
+    SolvePlan
+
+    Raises
+    ------
+    VideoSpritesError
+        With ``actor`` and ``constraint_id`` where one is at fault: no actor
+        (selected), a constraint the scene cannot export, a library that
+        cannot be opened or does not fit, a spec core refuses. Nothing in the
+        scene changes.
+    """
+    objects = None
+    if selected_only:
+        objects = actors.actor_objects(scene, selected_only=True)
+        if not objects:
+            raise VideoSpritesError("Selected Only is on but no sprite actor is selected")
+    made = spec_from_scene.spec_from_scene(scene, depsgraph, objects=objects, seed=seed, time_limit=time_limit)
+    # Blender keeps its libraries open (scene.libraries): the solve reads those, not fresh copies.
+    opened = {}
+    for actor in made.data["actors"]:
+        path = actor["library"]
+        if path not in opened:
+            opened[path] = libraries.open_library(path)
+    resolved = resolve_spec(made.data, cache=opened)
+    return SolvePlan(resolved.spec, resolved.libraries, resolved.paths, made.objects, made.sources,
+                     made.warnings)
+
+
+def run_solve(plan, progress=None, cancel=None, on_snapshot=None, keep_best_on_cancel=False):
+    """Solve ``plan``: core's optimizer, no bpy (any thread).
+
+    Parameters
+    ----------
+    plan : SolvePlan
+    progress, cancel : callable, optional
+        See :mod:`core.progress`.
+    on_snapshot : callable, optional
+        ``on_snapshot(tracks, total)`` with the best tracks so far, a few times
+        a second (see :func:`core.search.solve.solve_animation`).
+    keep_best_on_cancel : bool
+        A cancel returns the best solution so far (``stats["stopped"] ==
+        "cancelled"``) instead of raising :class:`~core.errors.Cancelled`.
+
+    Returns
+    -------
+    core.io.solution_file.Solution
+    """
+    result = solve_animation(plan.spec, plan.libraries, progress=progress, cancel=cancel, on_snapshot=on_snapshot,
+                             keep_best_on_cancel=keep_best_on_cancel)
+    return solution_from_result(result, plan.paths)
+
+
+def _plan_objects(scene, plan):
+    return [scene.objects[n] for n in plan.objects if n in scene.objects]
+
+
+def apply_solve(scene, plan, solution):
+    """Key ``solution`` onto the plan's actors and store it in the .blend.
+
+    A baked actor shows its preview again (the baked files stay; bake again
+    to render the new solution). Actors deleted while the solve ran are
+    skipped.
+
+    Returns
+    -------
+    list of bpy.types.Object
+        The actors that were keyed.
+    """
+    bake.unbake(scene, _plan_objects(scene, plan))
+    keyed = apply_solution.apply_tracks(scene, solution.actors)
+    apply_solution.store_solution(scene, solution, plan.sources)
+    return keyed
+
+
+class LiveView:
+    """A live solve's improvements on the actors while it runs, and undone if it fails.
+
+    Each :meth:`show` keys only the actors whose track changed and rewrites
+    at most ``images_per_tick`` preview images; :meth:`tick` draws the rest
+    on later timer ticks. :meth:`finish` or :meth:`undo` ends it.
+    """
+
+    def __init__(self, plan, images_per_tick=IMAGES_PER_TICK):
+        self.plan = plan
+        self.images_per_tick = images_per_tick
+        self.shown = False  # some improvement was keyed
+        self._applied = {}  # what was keyed last, so unchanged actors are skipped
+        self._left = set()  # actors whose preview image waits for a later tick
+
+    def show(self, scene, tracks):
+        """Key ``tracks`` (core's snapshot) onto the actors."""
+        if not self.shown:
+            # A baked actor shows its image sequence; the live solve shows the preview instead.
+            bake.unbake(scene, _plan_objects(scene, self.plan))
+        apply_solution.apply_tracks(scene, tracks, previous=self._applied, image_limit=self.images_per_tick,
+                                    left=self._left)
+        self.shown = True
+
+    def tick(self, scene):
+        """Draw preview images an earlier :meth:`show` left for later."""
+        if self._left:
+            preview.refresh_left(scene, self._left, self.images_per_tick)
+
+    def finish(self, scene, solution):
+        """:func:`apply_solve`, and every preview image drawn now."""
+        keyed = apply_solve(scene, self.plan, solution)
+        self._left.clear()
+        preview.refresh(scene)
+        return keyed
+
+    def undo(self, scene):
+        """Put back what the scene showed before the solve: the stored solution's keys, or none."""
+        if not self.shown:
+            return
+        try:
+            before = apply_solution.stored_solution(scene)
+        except VideoSpritesError:
+            before = None
+        kept = set()
+        if before is not None:
+            kept = {obj.name for obj in apply_solution.apply_tracks(scene, before.actors)}
+        apply_solution.clear_solution(scene, [obj for obj in _plan_objects(scene, self.plan)
+                                              if obj.name not in kept])
+        self.shown = False
