@@ -151,6 +151,16 @@ def _store_plot(settings, history):
     return image
 
 
+#: counts writes and clears of stored solutions: a panel that memoizes what depends on them
+#: (``scene.bake.bake_state_for_panel``) reads it afresh when this moves
+generation = 0
+
+
+def _changed():
+    global generation
+    generation += 1
+
+
 def store_solution(scene, solution, sources=None):
     """Keep ``solution`` in the .blend: JSON text, cost rows, convergence plot.
 
@@ -167,6 +177,7 @@ def store_solution(scene, solution, sources=None):
     bpy.types.Text
         The text datablock holding the JSON.
     """
+    _changed()
     sources = sources or {}
     data = solution.to_dict()
     text_json = json.dumps(data, indent=1)
@@ -208,6 +219,7 @@ def stored_solution(scene):
 
 def clear_solution(scene, objects=None):
     """Remove the solved keys from ``objects`` (all actors by default) and mark them unsolved."""
+    _changed()
     for obj in actors.actor_objects(scene) if objects is None else objects:
         curves = keyframes.fcurves(obj)
         keyframes.clear_keys(obj, "delta_location", curves)

@@ -31,6 +31,7 @@ from ..core.io.atomic import probe_writable
 from ..core.playback.bake import read_bake, stage_actor, track_digest
 from ..core.progress import check_cancel
 from . import actors, keyframes, materials
+from . import apply_solution as solution_store
 from .apply_solution import stored_solution
 from .libraries import actor_library, stored_path
 
@@ -202,6 +203,7 @@ def _load_sequence(obj, record):
 
 def apply_bake(scene, plans, records):
     """Show each record's sequence on its actor, hidden outside its frames, and mark it baked."""
+    _changed()
     objs = []
     for plan, record in zip(plans, records):
         obj = scene.objects.get(plan.object_name)
@@ -253,6 +255,7 @@ def bake_scene(scene, objects=None, folder=None, progress=None, cancel=None):
 
 def unbake(scene, objects=None):
     """Show the preview material again on ``objects`` (all actors by default); the files stay."""
+    _changed()
     for obj in actors.actor_objects(scene) if objects is None else objects:
         if obj.material_slots and obj.material_slots[0].link == "OBJECT":
             obj.material_slots[0].material = None
@@ -323,6 +326,13 @@ def bake_state(scene):
 
 
 _state_memo = {}
+#: counts bakes and unbakes (see bake_state_for_panel)
+_generation = 0
+
+
+def _changed():
+    global _generation
+    _generation += 1
 
 
 def bake_state_for_panel(scene, max_age=1.0):
@@ -330,10 +340,13 @@ def bake_state_for_panel(scene, max_age=1.0):
 
     The panel redraws on every mouse move; reading the stored solution and
     the bake folders each time would make the sidebar sluggish on big scenes.
+    A solve, bake or unbake since the last reading makes it read afresh at
+    once, so the panel never shows the state from before them.
     """
     now = time.monotonic()
+    token = (_generation, solution_store.generation)
     hit = _state_memo.get(scene.name)
-    if hit is None or now - hit[0] > max_age:
-        hit = (now, bake_state(scene))
+    if hit is None or now - hit[0] > max_age or hit[1] != token:
+        hit = (now, token, bake_state(scene))
         _state_memo[scene.name] = hit
-    return hit[1]
+    return hit[2]

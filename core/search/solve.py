@@ -114,11 +114,12 @@ class _Snapshots:
     solution unless it was the last thing shown.
     """
 
-    def __init__(self, model, on_snapshot, interval, clock=time.monotonic):
+    def __init__(self, model, on_snapshot, interval, clock=None):
         self.model = model
         self.on_snapshot = on_snapshot
         self.interval = float(interval)
-        self.clock = clock
+        # read at each call (not bound here), so a test's stand-in for the module's clock is seen
+        self.clock = clock or (lambda: time.monotonic())
         self.last = None  # clock of the last call
         self.pending = None  # (batches, total) not yet shown
         self.shown = None  # sprites of the last call, per actor

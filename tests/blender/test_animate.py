@@ -13,7 +13,6 @@ import importlib
 import math
 import os
 import signal
-import threading
 
 import cv2
 import numpy as np
@@ -233,25 +232,28 @@ def test_a_camera_looking_away_stops_the_render_after_saving_the_solve(addon, mo
     assert _mod(addon, "scene.bake").bake_state(bpy.context.scene) is None
 
 
-def test_ctrl_c_during_the_solve_leaves_the_blend_as_it_was(addon, motion_library, tmp_path, capsys):
+def test_ctrl_c_during_the_solve_leaves_the_blend_as_it_was(addon, motion_library, tmp_path, capsys, monkeypatch):
     blend = make_scene(addon, motion_library, tmp_path / "scene.blend", patience=100000)
     digest = _digest(blend)
-    fired = threading.Event()
+    solve_layer = _mod(addon, "scene.solve")
+    real = solve_layer.solve_animation
+    fired = []
 
-    def interrupt():
-        fired.set()
-        os.kill(os.getpid(), signal.SIGINT)
+    def solve_then_ctrl_c(*args, progress=None, **kwargs):
+        # Ctrl-C comes once the solve has reported progress: in the solve stage, whatever the
+        # machine's speed (the solve would run for a minute).
+        def progress_then_interrupt(fraction, message=""):
+            if progress is not None:
+                progress(fraction, message)
+            if not fired and fraction > 0:
+                fired.append(message)
+                os.kill(os.getpid(), signal.SIGINT)
+        return real(*args, progress=progress_then_interrupt, **kwargs)
 
-    # The solve would run for a minute: Ctrl-C comes two seconds in.
-    timer = threading.Timer(2.0, interrupt)
+    monkeypatch.setattr(solve_layer, "solve_animation", solve_then_ctrl_c)
     previous = signal.getsignal(signal.SIGINT)
-    timer.start()
-    try:
-        rc, out, err = run_animate(addon, capsys, blend, "--time-limit", 60, "--quiet")
-    finally:
-        timer.cancel()
-        timer.join()
-    assert fired.is_set()
+    rc, out, err = run_animate(addon, capsys, blend, "--time-limit", 60, "--quiet")
+    assert fired
     assert rc == 130, err
     assert "interrupted in the solve stage" in _one_line(err) and "as it was" in err
     assert "[bake]" not in out

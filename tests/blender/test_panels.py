@@ -166,9 +166,8 @@ def test_render_panel_draws_before_and_after_a_bake(addon, library_path, tmp_pat
     plate = importlib.import_module(f"{addon.__name__}.scene.plate")
 
     def draw_render():
-        # The panel memoizes the bake state for a second of wall-clock time (it redraws on every
-        # mouse move); each state here must be read afresh, however fast the steps ran.
-        bake._state_memo.clear()
+        # The panel memoizes the bake state (it redraws on every mouse move), but a solve or a
+        # bake since the last draw is shown at once, however fast the steps ran.
         log = draw(addon, "render_panel", "VSPRITES_PT_render")
         for needed in (("operator", "video_sprites.bake"), ("prop", "render_engine"), ("prop", "bake_folder"),
                        ("operator", "video_sprites.render_animation"), ("operator", "video_sprites.set_plate")):

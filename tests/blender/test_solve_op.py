@@ -209,10 +209,10 @@ def test_live_solve_moves_the_actor_and_esc_keeps_the_best_so_far(addon, motion_
     op = _shell(addon, reports)
     op.start_job(context, op.prepare(context))
     assert context.window_manager.video_sprites_job.running
-    # timer ticks until an improvement has been keyed onto the actor while the solve goes on
-    deadline = time.monotonic() + 120
+    # timer ticks until an improvement has been keyed onto the actor while the solve goes on (the
+    # solve runs for minutes at this patience, so it is still running when the first one comes)
     while not obj.video_sprites_actor.solved:
-        assert time.monotonic() < deadline, "no live improvement within 2 minutes"
+        assert op._job.running, "the solve ended without a live improvement"
         assert op.modal(context, _event("TIMER")) == {"RUNNING_MODAL"}
         time.sleep(0.05)
     assert op._job.running and scene.video_sprites.total_cost < 0  # live keys, nothing stored yet
@@ -230,4 +230,6 @@ def test_live_solve_moves_the_actor_and_esc_keeps_the_best_so_far(addon, motion_
     want = np.array([f["position"] for f in sol["actors"][0]["frames"]])
     np.testing.assert_allclose(_track(obj, frames), want, atol=1e-6)
     assert sol["stats"]["stopped"] == "cancelled"
-    assert sol["total_cost"] <= sol["history"][0][2]
+    # the best of the whole history, not merely no worse than the start
+    assert sol["total_cost"] == pytest.approx(min(h[2] for h in sol["history"]), rel=1e-9)
+    assert sol["total_cost"] < sol["history"][0][2]

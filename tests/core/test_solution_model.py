@@ -2,7 +2,6 @@
 
 import copy
 import json
-import time
 
 import numpy as np
 import pytest
@@ -167,7 +166,7 @@ def test_snapshots_are_consistent_improving_and_end_with_the_solution(lib):
             assert_allclose(t.positions[1:], t.positions[:-1] + t.velocities[:-1], atol=1e-9)
 
 
-def test_snapshot_interval_holds_changes_back(lib):
+def test_snapshot_interval_holds_changes_back(lib, counting_clock):
     shots = []
     res = solve_animation(_spec(lib), [lib], on_snapshot=lambda tracks, total: shots.append(tracks),
                           snapshot_interval=1e9)
@@ -175,11 +174,12 @@ def test_snapshot_interval_holds_changes_back(lib):
     assert len(shots) == 2
     assert shots[-1] == solution_from_result(res).actors
     assert shots[0] != shots[-1]
+    # On the counting clock (2 ms a reading) the interval is a count of readings: exact on any machine.
     stamps = []
     solve_animation(_spec(lib, max_iterations=1500, init="random"), [lib],
-                    on_snapshot=lambda tracks, total: stamps.append(time.monotonic()), snapshot_interval=0.05)
+                    on_snapshot=lambda tracks, total: stamps.append(counting_clock.now), snapshot_interval=0.05)
     gaps = np.diff(stamps[:-1])  # the last may be the flush of the result
-    assert np.all(gaps >= 0.05 * 0.999)
+    assert len(gaps) >= 2 and np.all(gaps >= 0.05 - 1e-9)
 
 
 def test_held_back_snapshot_is_shown_once_its_interval_passed(solved):
