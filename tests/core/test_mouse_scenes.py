@@ -53,18 +53,16 @@ def test_c_two_mice_cross_apart(lib):
     _jumps_are_rare(sol)
 
 
-def test_a_circle_is_walked_or_says_where_and_why(lib):
-    spec, extra = mouse_scene_a(lib, seconds=3.0, max_seconds=15.0)
-    # 15 s is too short for the walks of the mirrored footage the solve's reach search finds
-    # (they reach the circle's end in 836 frames): a quarter of its width keeps that search short.
-    res, sol = solve_scene(spec, lib, patience=300, reach_width=100)
+def test_a_circle_is_walked(lib):
+    # With the default settings (the reach start follows when the runs leave the circle unwalked),
+    # the mirrored mouse walks the whole circle; its walks need about 830 frames, so the sequence
+    # may grow to 30 s.
+    spec, extra = mouse_scene_a(lib, seconds=3.0, max_seconds=30.0)
+    res, sol = solve_scene(spec, lib, patience=300)
     path = solution_cost(sol, "path")
     m = path["measures"]
     assert m["path_tightest_turn"] == pytest.approx(extra["radius"], rel=0.01)
     assert m["footage_fastest_run"] > 0.05 and m["footage_tightest_turn"] < extra["radius"]
-    if m["remaining"] > 0.05 * extra["radius"]:
-        # Not walked: the reason names where the walk stops and the likely cause.
-        assert "from " in path["reason"] and " m on, near (" in path["reason"]
-        assert ("tightest turn" in path["reason"] or "too slow" in path["reason"]
-                or "the sequence stopped at" in path["reason"])
+    assert m["remaining"] <= 0.05 * extra["radius"], (m, path["reason"], res.stats["runs"])
+    assert m["mean_distance"] <= 0.05 * extra["radius"], m
     assert sol["actors"][0]["jumps"]["moving_repeats"] <= 0.02 * sol["actors"][0]["length"]
