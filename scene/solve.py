@@ -38,7 +38,7 @@ class SolvePlan:
 
     Attributes
     ----------
-    spec : core.spec.parse.AnimationSpec
+    spec : core.spec.types.AnimationSpec
     libraries : list of core.io.library.Library
         The libraries the spec's actors' indices refer to, open.
     paths : list of str

@@ -24,7 +24,7 @@ its first or last state; collisions only count steps where both actors play.
 import numpy as np
 
 from ..errors import VideoSpritesError
-from ..spec.parse import CollisionSpec, FrameSpec, LengthSpec, LocationSpec, PathSpec, SpeedSpec
+from ..spec.types import CollisionSpec, FrameSpec, LengthSpec, LocationSpec, PathSpec, SpeedSpec
 from .collision import CollisionTerm
 from .frame import FrameTerm
 from .length_speed import LengthTerm, SpeedTerm
@@ -45,7 +45,7 @@ class CostModel:
 
     Parameters
     ----------
-    spec : core.spec.parse.AnimationSpec
+    spec : core.spec.types.AnimationSpec
     libraries : list of core.io.library.Library
         Indexed by the actors' ``library``.
     graphs : list of TransitionGraph

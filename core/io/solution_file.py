@@ -266,52 +266,7 @@ def _parse_solution(d, source):
         top.fail("'actors' is empty")
     actors, names = [], set()
     for i, a in enumerate(raw):
-        if not isinstance(a, dict):
-            top.fail(f"actor {i} must be an object")
-        name = _Bad(source, f"actor {i}: ").get(a, "name", (str,), "a name")
-        if not name:
-            top.fail(f"actor {i}: 'name' is empty")
-        bad = _Bad(source, f"actor {name!r}: ", actor=name)
-        if name in names:
-            bad.fail("two actors have this name")
-        names.add(name)
-        lib = bad.get(a, "library", (str,), "a library path")
-        li = bad.get(a, "library_index", (int,), "a library index")
-        if li < 0:
-            bad.fail(f"'library_index' must be non-negative, got {li}")
-        first = bad.get(a, "first_frame", (int,), "an output frame")
-        frames = bad.get(a, "frames", (list,), "a list of steps")
-        if not frames:
-            bad.fail("'frames' is empty")
-        n = bad.get(a, "length", (int,), "a number of steps", len(frames), required=False)
-        if n != len(frames):
-            bad.fail(f"'length' is {n} but there are {len(frames)} frames")
-        cols = {"frame": [], "sprite": [], "position": [], "velocity": [], "mirrored": []}
-        for t, f in enumerate(frames):
-            step = _Bad(source, f"actor {name!r}, step {t}: ", actor=name)
-            if not isinstance(f, dict):
-                step.fail("must be an object")
-            cols["frame"].append(step.get(f, "frame", (int,), "an output frame"))
-            cols["sprite"].append(step.get(f, "sprite", (int,), "a sprite index"))
-            for key in ("position", "velocity"):
-                v = step.get(f, key, (list,), "[x, y]")
-                if len(v) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                          and math.isfinite(x) for x in v):
-                    step.fail(f"'{key}' must be [x, y] (finite numbers), got {v!r}")
-                cols[key].append(v)
-            cols["mirrored"].append(step.get(f, "mirrored", (bool,), "true or false"))
-        fr, sprites, positions = validate_track(name, cols["frame"], cols["sprite"], cols["position"],
-                                                source=source)
-        if fr[0] != first:
-            bad.fail(f"'first_frame' is {first} but the first step is at frame {int(fr[0])}")
-        jumps = bad.get(a, "jumps", (dict,), "an object", None, required=False)
-        if jumps is not None:
-            for key, v in jumps.items():
-                if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
-                    bad.fail(f"'jumps' entry {key!r} must be a number or null, got {v!r}")
-        actors.append(ActorSolution(name, lib, li, fr, sprites, positions,
-                                    np.asarray(cols["velocity"], np.float64), np.asarray(cols["mirrored"], bool),
-                                    jumps))
+        actors.append(_parse_actor(a, i, names, source, top))
     costs = top.get(d, "costs", (list,), "a list", [], required=False)
     for k, c in enumerate(costs):
         if not isinstance(c, dict) or not isinstance(c.get("type"), str) or "cost" not in c:
@@ -327,6 +282,54 @@ def _parse_solution(d, source):
     stats = top.get(d, "stats", (dict,), "an object", {}, required=False)
     return Solution(fps=fps, seed=seed, method=method, total_cost=total, actors=actors, costs=costs, unmet=unmet,
                     history=history, stats=stats)
+
+
+def _parse_actor(a, i, names, source, top):
+    """One actor's entry of a solution file, checked, as an :class:`ActorSolution`."""
+    if not isinstance(a, dict):
+        top.fail(f"actor {i} must be an object")
+    name = _Bad(source, f"actor {i}: ").get(a, "name", (str,), "a name")
+    if not name:
+        top.fail(f"actor {i}: 'name' is empty")
+    bad = _Bad(source, f"actor {name!r}: ", actor=name)
+    if name in names:
+        bad.fail("two actors have this name")
+    names.add(name)
+    lib = bad.get(a, "library", (str,), "a library path")
+    li = bad.get(a, "library_index", (int,), "a library index")
+    if li < 0:
+        bad.fail(f"'library_index' must be non-negative, got {li}")
+    first = bad.get(a, "first_frame", (int,), "an output frame")
+    frames = bad.get(a, "frames", (list,), "a list of steps")
+    if not frames:
+        bad.fail("'frames' is empty")
+    n = bad.get(a, "length", (int,), "a number of steps", len(frames), required=False)
+    if n != len(frames):
+        bad.fail(f"'length' is {n} but there are {len(frames)} frames")
+    cols = {"frame": [], "sprite": [], "position": [], "velocity": [], "mirrored": []}
+    for t, f in enumerate(frames):
+        step = _Bad(source, f"actor {name!r}, step {t}: ", actor=name)
+        if not isinstance(f, dict):
+            step.fail("must be an object")
+        cols["frame"].append(step.get(f, "frame", (int,), "an output frame"))
+        cols["sprite"].append(step.get(f, "sprite", (int,), "a sprite index"))
+        for key in ("position", "velocity"):
+            v = step.get(f, key, (list,), "[x, y]")
+            if len(v) != 2 or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                      and math.isfinite(x) for x in v):
+                step.fail(f"'{key}' must be [x, y] (finite numbers), got {v!r}")
+            cols[key].append(v)
+        cols["mirrored"].append(step.get(f, "mirrored", (bool,), "true or false"))
+    fr, sprites, positions = validate_track(name, cols["frame"], cols["sprite"], cols["position"], source=source)
+    if fr[0] != first:
+        bad.fail(f"'first_frame' is {first} but the first step is at frame {int(fr[0])}")
+    jumps = bad.get(a, "jumps", (dict,), "an object", None, required=False)
+    if jumps is not None:
+        for key, v in jumps.items():
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                bad.fail(f"'jumps' entry {key!r} must be a number or null, got {v!r}")
+    return ActorSolution(name, lib, li, fr, sprites, positions, np.asarray(cols["velocity"], np.float64),
+                         np.asarray(cols["mirrored"], bool), jumps)
 
 
 def load_solution(path):

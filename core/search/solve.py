@@ -187,7 +187,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
 
     Parameters
     ----------
-    spec : core.spec.parse.AnimationSpec
+    spec : core.spec.types.AnimationSpec
     libraries : list of core.io.library.Library
         The libraries the actors' ``library`` indices refer to.
     method : {"replace", "beam"}, optional

@@ -17,182 +17,24 @@ constraint and echoed in the solution's cost rows.
 
 import math
 import os
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import SpecError
 from ..io.json_files import read_json
+from .types import (
+    OPTIMIZER_DEFAULTS,
+    ActorSpec,
+    AnimationSpec,
+    CollisionSpec,
+    FrameSpec,
+    LengthSpec,
+    LocationSpec,
+    PathSpec,
+    SpeedSpec,
+)
 
-__all__ = ["ActorSpec", "LocationSpec", "PathSpec", "CollisionSpec", "FrameSpec", "LengthSpec",
-           "SpeedSpec", "AnimationSpec", "CONSTRAINT_TYPES", "parse_spec", "load_spec_json",
-           "library_refs", "follow_loop", "OPTIMIZER_DEFAULTS"]
-
-
-@dataclass(frozen=True)
-class ActorSpec:
-    """One sprite actor.
-
-    Attributes
-    ----------
-    name : str
-    library : int
-        Index into the libraries given to the solver.
-    fixed : {"start", "end"}
-        Which end of the sequence has a fixed position.
-    position : tuple of float
-        That position, metres.
-    anchor_frame : int
-        Output frame of the first step (fixed start) or of the last step (fixed end).
-    length, min_length, max_length : int
-        Initial, smallest and largest sequence length in frames.
-    start_sprite, end_sprite : int or None
-        Sprites the sequence must start or end with.
-    smoothness : float
-        Weight of the transition (smoothness) cost.
-    """
-
-    name: str
-    library: int
-    fixed: str
-    position: tuple
-    anchor_frame: int
-    length: int
-    min_length: int
-    max_length: int
-    start_sprite: object = None
-    end_sprite: object = None
-    smoothness: float = 1.0
-
-    @property
-    def frame_range(self):
-        """Output frames ``[lo, hi)`` the actor can occupy at any allowed length."""
-        if self.fixed == "start":
-            return self.anchor_frame, self.anchor_frame + self.max_length
-        return self.anchor_frame - self.max_length + 1, self.anchor_frame + 1
-
-
-@dataclass(frozen=True)
-class LocationSpec:
-    """Eq. 7, ``gamma * |p - p_target|^2`` per step of the window.
-
-    The target is fixed (``target``), a track of ``(frame, x, y)`` keys
-    interpolated linearly (``track``), or another actor's position plus
-    ``offset`` (``relative_to``; ``offset_frame`` ``"heading"`` turns the offset
-    with that actor's direction of motion, x ahead and y to the left).
-    """
-
-    index: int
-    actor: int
-    strength: float
-    window: object
-    target: object = None
-    track: object = None
-    relative_to: object = None
-    offset: tuple = (0.0, 0.0)
-    offset_frame: str = "world"
-    tolerance: float = 0.1
-    type: str = "location"
-    id: object = None
-
-
-@dataclass(frozen=True)
-class PathSpec:
-    """Eq. 8 along a polyline, plus the last-frame penalty for path not yet reached."""
-
-    index: int
-    actor: int
-    points: np.ndarray
-    angle_strength: float
-    distance_strength: float
-    remaining_strength: float
-    window: object
-    tolerance: float = 0.1
-    type: str = "path"
-    id: object = None
-
-
-@dataclass(frozen=True)
-class CollisionSpec:
-    """Eq. 9, ``mu * max(d_min - |p1 - p2|, 0)`` for every pair of ``actors``."""
-
-    index: int
-    actors: tuple
-    d_min: float
-    strength: float
-    type: str = "collision"
-    id: object = None
-
-
-@dataclass(frozen=True)
-class FrameSpec:
-    """Eq. 10, ``lambda`` per step of the window whose sprite is outside the tagged group."""
-
-    index: int
-    actor: int
-    tags: tuple
-    strength: float
-    window: object
-    min_fraction: float = 0.9
-    type: str = "frame"
-    id: object = None
-
-
-@dataclass(frozen=True)
-class LengthSpec:
-    """``strength * max(L - n, 0)``: penalizes sequences shorter than ``min_length``."""
-
-    index: int
-    actor: int
-    min_length: int
-    strength: float
-    type: str = "length"
-    id: object = None
-
-
-@dataclass(frozen=True)
-class SpeedSpec:
-    """``strength * max(1 - |v| / v_ref, 0)`` per step: favours fast sprites."""
-
-    index: int
-    actor: int
-    strength: float
-    reference_speed: object = None
-    type: str = "speed"
-    id: object = None
-
-
-OPTIMIZER_DEFAULTS = {
-    "method": "replace",      # or "beam"
-    "init": "both",           # "beam", "random", "both" (optimize from each, keep the better), or
-                              # "reach" (beam, with each path walked by core.search.reach.reach_search)
-    "n_nearest": 200,         # N, the size of F(i) and B(i)
-    "patience": 3000,         # failed tries in a row (per actor) that end the search
-    "max_iterations": None,   # tries in all
-    "time_limit": None,       # seconds
-    "turn": 100,              # tries per actor before the next actor's turn
-    "beam_width": 32,         # for the "beam" method
-    "init_width": 8,          # beam width of the initial sequences
-    "follower_width": 64,     # beam width that starts formation followers once their leaders settled
-    "reach_width": 400,       # sequences the reach search keeps per stretch of the path (core.search.reach)
-}
-
-
-@dataclass(frozen=True)
-class AnimationSpec:
-    """A parsed, validated animation spec."""
-
-    fps: float
-    actors: tuple
-    constraints: tuple
-    seed: int = 0
-    optimizer: dict = field(default_factory=lambda: dict(OPTIMIZER_DEFAULTS))
-
-    def actor_index(self, name):
-        for i, a in enumerate(self.actors):
-            if a.name == name:
-                return i
-        raise KeyError(name)
+__all__ = ["CONSTRAINT_TYPES", "parse_spec", "load_spec_json", "library_refs", "follow_loop"]
 
 
 _ACTOR_KEYS = {"name", "library", "start", "end", "start_frame", "end_frame", "length", "min_length",
@@ -324,26 +166,72 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
     unit = data.get("time_unit", "frames")
     if unit not in ("frames", "seconds"):
         top.fail(f"'time_unit' must be 'frames' or 'seconds', got {unit!r}")
-    scale = fps if unit == "seconds" else 1.0
-
-    def frames(ctx, v, key):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            ctx.fail(f"'{key}' must be a time in {unit}, got {v!r}")
-        return int(round(v * scale))
-
+    parser = _SpecParser(unit, fps if unit == "seconds" else 1.0, library_count, library_tags)
     actors_raw = data.get("actors")
     if not isinstance(actors_raw, list) or not actors_raw:
         top.fail("'actors' must be a non-empty list")
-    actors = []
-    names = {}
     for i, a in enumerate(actors_raw):
+        parser.actor(i, a)
+    cons_raw = data.get("constraints", [])
+    if not isinstance(cons_raw, list):
+        top.fail("'constraints' must be a list")
+    cons = [parser.constraint(k, c) for k, c in enumerate(cons_raw)]
+    _refuse_follow_loops(cons, parser.actors)
+    opt = _optimizer(data.get("optimizer", {}), top)
+    s = data.get("seed", 0) if seed is None else seed
+    if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+        top.fail(f"'seed' must be a non-negative integer, got {s!r}")
+    return AnimationSpec(float(fps), tuple(parser.actors), tuple(cons), int(s), opt)
+
+
+def _optimizer(raw_opt, top):
+    """The optimizer options: the defaults, with the spec's checked on top."""
+    opt = dict(OPTIMIZER_DEFAULTS)
+    if not isinstance(raw_opt, dict):
+        top.fail("'optimizer' must be an object")
+    octx = _Ctx("spec optimizer")
+    for key, v in raw_opt.items():
+        if key not in opt:
+            octx.fail(f"unknown option {key!r} (known: {', '.join(opt)})")
+        if key in ("method", "init"):
+            allowed = ("replace", "beam") if key == "method" else ("random", "beam", "both", "reach")
+            if v not in allowed:
+                octx.fail(f"'{key}' must be one of {allowed}, got {v!r}")
+            opt[key] = v
+        elif key == "time_limit":
+            opt[key] = octx.number(raw_opt, key, None, positive=True)
+        else:
+            val = octx.number(raw_opt, key, None, positive=True)
+            opt[key] = None if val is None else int(val)
+    if opt["n_nearest"] is not None and opt["n_nearest"] < 2:
+        octx.fail("'n_nearest' must be at least 2")
+    return opt
+
+
+class _SpecParser:
+    """Actors and constraints of one spec, parsed in order: each constraint sees the actors."""
+
+    def __init__(self, unit, scale, library_count, library_tags):
+        self.unit, self.scale = unit, scale
+        self.library_count, self.library_tags = library_count, library_tags
+        self.actors = []
+        self.names = {}
+
+    def frames(self, ctx, v, key):
+        """A time of the spec's unit in frames."""
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            ctx.fail(f"'{key}' must be a time in {self.unit}, got {v!r}")
+        return int(round(v * self.scale))
+
+    def actor(self, i, a):
+        frames, library_count = self.frames, self.library_count
         if not isinstance(a, dict):
-            top.fail(f"actor {i} must be an object")
+            _Ctx("spec").fail(f"actor {i} must be an object")
         name = a.get("name")
         if not isinstance(name, str) or not name:
-            top.fail(f"actor {i} needs a 'name'")
+            _Ctx("spec").fail(f"actor {i} needs a 'name'")
         ctx = _Ctx(f"actor {name!r}", actor=name)
-        if name in names:
+        if name in self.names:
             ctx.fail("two actors have this name")
         bad = set(a) - _ACTOR_KEYS
         if bad:
@@ -383,41 +271,37 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
         if sprites["start_sprite"] is not None and sprites["end_sprite"] is not None:
             ctx.fail("give at most one of 'start_sprite' and 'end_sprite'")
         smooth = ctx.number(a, "smoothness", default=1.0, minimum=0)
-        names[name] = i
-        actors.append(ActorSpec(name, lib, fixed, pos, anchor, length, lo, hi, sprites["start_sprite"],
-                                sprites["end_sprite"], smooth))
+        self.names[name] = i
+        self.actors.append(ActorSpec(name, lib, fixed, pos, anchor, length, lo, hi, sprites["start_sprite"],
+                                     sprites["end_sprite"], smooth))
 
-    def actor_of(ctx, c, key="actor"):
+    def actor_of(self, ctx, c, key="actor"):
         n = c.get(key)
-        if n not in names:
+        if n not in self.names:
             ctx.fail(f"'{key}' must name an actor of the spec, got {n!r}")
-        return names[n]
+        return self.names[n]
 
-    def window(ctx, c, actor, allow_at=False):
+    def window(self, ctx, c, actor, allow_at=False):
         lo, hi = actor.frame_range
         if allow_at and "at" in c:
             if "window" in c:
                 ctx.fail("give 'at' or 'window', not both")
-            g = frames(ctx, c["at"], "at")
+            g = self.frames(ctx, c["at"], "at")
             w = (g, g + 1)
         elif c.get("window") is None:
             return None
         else:
             v = c["window"]
             if not isinstance(v, (list, tuple)) or len(v) != 2:
-                ctx.fail(f"'window' must be [start, end] in {unit}, got {v!r}")
-            w = (frames(ctx, v[0], "window"), frames(ctx, v[1], "window"))
+                ctx.fail(f"'window' must be [start, end] in {self.unit}, got {v!r}")
+            w = (self.frames(ctx, v[0], "window"), self.frames(ctx, v[1], "window"))
         if w[1] <= w[0]:
             ctx.fail(f"window [{w[0]}, {w[1]}) frames is empty")
         if w[0] < lo or w[1] > hi:
             ctx.fail(f"window [{w[0]}, {w[1]}) frames lies outside actor {actor.name!r}'s frames [{lo}, {hi})")
         return w
 
-    cons_raw = data.get("constraints", [])
-    if not isinstance(cons_raw, list):
-        top.fail("'constraints' must be a list")
-    cons = []
-    for k, c in enumerate(cons_raw):
+    def constraint(self, k, c):
         if not isinstance(c, dict):
             _Ctx("spec", constraint=k).fail(f"constraint {k} must be an object")
         t = c.get("type")
@@ -436,109 +320,89 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
         if bad:
             ctx.fail(f"unknown keys {sorted(bad)}")
         if t == "collision":
-            cons.append(_collision(ctx, c, k, names, actors, cid))
-            continue
-        ai = actor_of(ctx, c)
-        actor = actors[ai]
-        if t == "location":
-            given = [key for key in ("target", "track", "relative_to") if key in c]
-            if len(given) != 1:
-                ctx.fail("give exactly one of 'target', 'track' or 'relative_to'")
-            target = track = rel = None
-            offset = (0.0, 0.0)
-            if "target" in c:
-                target = ctx.point(c["target"], "target")
-            elif "track" in c:
-                tr = c["track"]
-                try:
-                    arr = np.asarray(tr, dtype=np.float64)
-                except (TypeError, ValueError):
-                    arr = None
-                if arr is None or arr.ndim != 2 or arr.shape[1] != 3 or len(arr) < 1 or not np.all(np.isfinite(arr)):
-                    ctx.fail("'track' must be a list of [time, x, y] keys")
-                arr = arr.copy()
-                arr[:, 0] = np.round(arr[:, 0] * scale)
-                if np.any(np.diff(arr[:, 0]) <= 0):
-                    ctx.fail("'track' key times must increase")
-                track = arr
-            else:
-                rel = actor_of(ctx, c, "relative_to")
-                if rel == ai:
-                    ctx.fail("an actor cannot be relative to itself")
-                offset = ctx.point(c.get("offset", [0.0, 0.0]), "offset")
-            frame = c.get("offset_frame", "world")
-            if frame not in ("world", "heading"):
-                ctx.fail(f"'offset_frame' must be 'world' or 'heading', got {frame!r}")
-            cons.append(LocationSpec(k, ai, ctx.strength(c), window(ctx, c, actor, allow_at=True), target, track,
-                                     rel, offset, frame, ctx.number(c, "tolerance", 0.1, positive=True), id=cid))
-        elif t == "path":
-            pts = c.get("points")
-            try:
-                arr = np.asarray(pts, dtype=np.float64) if pts is not None else np.zeros((0, 2))
-            except (TypeError, ValueError):
-                ctx.fail("'points' must be a list of [x, y]")
-            if arr.size == 0 or arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 2:
-                ctx.fail("path needs at least 2 points")
-            if not np.all(np.isfinite(arr)):
-                ctx.fail("path points must be finite")
-            seg = np.linalg.norm(np.diff(arr, axis=0), axis=1)
-            if np.any(seg <= 1e-9):
-                ctx.fail(f"path segment {int(np.argmin(seg))} has zero length (repeated point)")
-            cons.append(PathSpec(k, ai, arr, ctx.strength(c, "angle_strength", 1.0),
-                                 ctx.strength(c, "distance_strength", 1000.0),
-                                 ctx.strength(c, "remaining_strength", 1000.0), window(ctx, c, actor),
-                                 ctx.number(c, "tolerance", 0.1, positive=True), id=cid))
-        elif t == "frame":
-            if ("tags" in c) == ("tag" in c):
-                ctx.fail("give 'tag' or 'tags'")
-            tags = c.get("tags", [c.get("tag")])
-            if not isinstance(tags, list) or not tags or not all(isinstance(x, str) and x for x in tags):
-                ctx.fail("'tags' must be a non-empty list of tag names")
-            if library_tags is not None:
-                known = library_tags[actor.library]
-                missing = [x for x in tags if x not in known]
-                if missing:
-                    ctx.fail(f"library {actor.library} has no sprites tagged {missing} "
-                             f"(its tags: {sorted(known) or 'none'})")
-            mf = ctx.number(c, "min_fraction", 0.9, minimum=0)
-            if mf > 1:
-                ctx.fail(f"'min_fraction' must be at most 1, got {mf}")
-            cons.append(FrameSpec(k, ai, tuple(tags), ctx.strength(c), window(ctx, c, actor), mf, id=cid))
-        elif t == "length":
-            if "min_length" not in c:
-                ctx.fail("'min_length' is required")
-            L = frames(ctx, c["min_length"], "min_length")
-            if L < 1:
-                ctx.fail(f"'min_length' must be at least 1 frame, got {L}")
-            cons.append(LengthSpec(k, ai, L, ctx.strength(c), id=cid))
-        elif t == "speed":
-            cons.append(SpeedSpec(k, ai, ctx.strength(c), ctx.number(c, "reference_speed", None, positive=True),
-                                  id=cid))
-    _refuse_follow_loops(cons, actors)
-    opt = dict(OPTIMIZER_DEFAULTS)
-    raw_opt = data.get("optimizer", {})
-    if not isinstance(raw_opt, dict):
-        top.fail("'optimizer' must be an object")
-    octx = _Ctx("spec optimizer")
-    for key, v in raw_opt.items():
-        if key not in opt:
-            octx.fail(f"unknown option {key!r} (known: {', '.join(opt)})")
-        if key in ("method", "init"):
-            allowed = ("replace", "beam") if key == "method" else ("random", "beam", "both", "reach")
-            if v not in allowed:
-                octx.fail(f"'{key}' must be one of {allowed}, got {v!r}")
-            opt[key] = v
-        elif key == "time_limit":
-            opt[key] = octx.number(raw_opt, key, None, positive=True)
+            return _collision(ctx, c, k, self.names, self.actors, cid)
+        ai = self.actor_of(ctx, c)
+        return getattr(self, "_" + t)(ctx, c, k, ai, self.actors[ai], cid)
+
+    def _location(self, ctx, c, k, ai, actor, cid):
+        given = [key for key in ("target", "track", "relative_to") if key in c]
+        if len(given) != 1:
+            ctx.fail("give exactly one of 'target', 'track' or 'relative_to'")
+        target = track = rel = None
+        offset = (0.0, 0.0)
+        if "target" in c:
+            target = ctx.point(c["target"], "target")
+        elif "track" in c:
+            track = self._track(ctx, c["track"])
         else:
-            val = octx.number(raw_opt, key, None, positive=True)
-            opt[key] = None if val is None else int(val)
-    if opt["n_nearest"] is not None and opt["n_nearest"] < 2:
-        octx.fail("'n_nearest' must be at least 2")
-    s = data.get("seed", 0) if seed is None else seed
-    if isinstance(s, bool) or not isinstance(s, int) or s < 0:
-        top.fail(f"'seed' must be a non-negative integer, got {s!r}")
-    return AnimationSpec(float(fps), tuple(actors), tuple(cons), int(s), opt)
+            rel = self.actor_of(ctx, c, "relative_to")
+            if rel == ai:
+                ctx.fail("an actor cannot be relative to itself")
+            offset = ctx.point(c.get("offset", [0.0, 0.0]), "offset")
+        frame = c.get("offset_frame", "world")
+        if frame not in ("world", "heading"):
+            ctx.fail(f"'offset_frame' must be 'world' or 'heading', got {frame!r}")
+        return LocationSpec(k, ai, ctx.strength(c), self.window(ctx, c, actor, allow_at=True), target, track,
+                            rel, offset, frame, ctx.number(c, "tolerance", 0.1, positive=True), id=cid)
+
+    def _track(self, ctx, tr):
+        try:
+            arr = np.asarray(tr, dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.ndim != 2 or arr.shape[1] != 3 or len(arr) < 1 or not np.all(np.isfinite(arr)):
+            ctx.fail("'track' must be a list of [time, x, y] keys")
+        arr = arr.copy()
+        arr[:, 0] = np.round(arr[:, 0] * self.scale)
+        if np.any(np.diff(arr[:, 0]) <= 0):
+            ctx.fail("'track' key times must increase")
+        return arr
+
+    def _path(self, ctx, c, k, ai, actor, cid):
+        pts = c.get("points")
+        try:
+            arr = np.asarray(pts, dtype=np.float64) if pts is not None else np.zeros((0, 2))
+        except (TypeError, ValueError):
+            ctx.fail("'points' must be a list of [x, y]")
+        if arr.size == 0 or arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 2:
+            ctx.fail("path needs at least 2 points")
+        if not np.all(np.isfinite(arr)):
+            ctx.fail("path points must be finite")
+        seg = np.linalg.norm(np.diff(arr, axis=0), axis=1)
+        if np.any(seg <= 1e-9):
+            ctx.fail(f"path segment {int(np.argmin(seg))} has zero length (repeated point)")
+        return PathSpec(k, ai, arr, ctx.strength(c, "angle_strength", 1.0),
+                        ctx.strength(c, "distance_strength", 1000.0),
+                        ctx.strength(c, "remaining_strength", 1000.0), self.window(ctx, c, actor),
+                        ctx.number(c, "tolerance", 0.1, positive=True), id=cid)
+
+    def _frame(self, ctx, c, k, ai, actor, cid):
+        if ("tags" in c) == ("tag" in c):
+            ctx.fail("give 'tag' or 'tags'")
+        tags = c.get("tags", [c.get("tag")])
+        if not isinstance(tags, list) or not tags or not all(isinstance(x, str) and x for x in tags):
+            ctx.fail("'tags' must be a non-empty list of tag names")
+        if self.library_tags is not None:
+            known = self.library_tags[actor.library]
+            missing = [x for x in tags if x not in known]
+            if missing:
+                ctx.fail(f"library {actor.library} has no sprites tagged {missing} "
+                         f"(its tags: {sorted(known) or 'none'})")
+        mf = ctx.number(c, "min_fraction", 0.9, minimum=0)
+        if mf > 1:
+            ctx.fail(f"'min_fraction' must be at most 1, got {mf}")
+        return FrameSpec(k, ai, tuple(tags), ctx.strength(c), self.window(ctx, c, actor), mf, id=cid)
+
+    def _length(self, ctx, c, k, ai, actor, cid):
+        if "min_length" not in c:
+            ctx.fail("'min_length' is required")
+        n = self.frames(ctx, c["min_length"], "min_length")
+        if n < 1:
+            ctx.fail(f"'min_length' must be at least 1 frame, got {n}")
+        return LengthSpec(k, ai, n, ctx.strength(c), id=cid)
+
+    def _speed(self, ctx, c, k, ai, actor, cid):
+        return SpeedSpec(k, ai, ctx.strength(c), ctx.number(c, "reference_speed", None, positive=True), id=cid)
 
 
 def follow_loop(links):

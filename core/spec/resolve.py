@@ -23,7 +23,7 @@ class ResolvedSpec:
 
     Attributes
     ----------
-    spec : core.spec.parse.AnimationSpec
+    spec : core.spec.types.AnimationSpec
     libraries : list of core.io.library.Library
     paths : list of str
         Absolute folder of each library, in the same order (the solution names

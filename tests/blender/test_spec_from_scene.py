@@ -94,7 +94,7 @@ def parse_with_core(addon, data):
     resolved = module(addon, "core.spec.resolve").resolve_spec(data)
     assert [os.path.normpath(p) for p in resolved.paths] == sorted({a["library"] for a in data["actors"]})
     spec = resolved.spec
-    assert isinstance(spec, module(addon, "core.spec.parse").AnimationSpec)
+    assert isinstance(spec, module(addon, "core.spec.types").AnimationSpec)
     assert spec.fps == pytest.approx(data["fps"])
     assert [c.id for c in spec.constraints] == [c["id"] for c in data["constraints"]]
     return spec

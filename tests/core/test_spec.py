@@ -7,7 +7,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from core.errors import SpecError, VideoSpritesError
-from core.spec.parse import (CollisionSpec, FrameSpec, LocationSpec, PathSpec, library_refs, parse_spec)
+from core.spec.parse import library_refs, parse_spec
+from core.spec.types import CollisionSpec, FrameSpec, LocationSpec, PathSpec
 
 BASE = {
     "time_unit": "seconds",
