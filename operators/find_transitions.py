@@ -13,6 +13,7 @@ import os
 import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty
 
+from ..core.io.library import transitions_dir
 from ..core.transitions.find import STRUCTURE_PNG, find_transitions, labels_path
 from ..scene.images import load_structure_image, show_image
 from ..scene.libraries import active_library
@@ -89,7 +90,7 @@ class VIDEO_SPRITES_OT_show_transitions(bpy.types.Operator):
     @reports_errors
     def execute(self, context):
         _, path = active_library(context)
-        if not os.path.isfile(os.path.join(path, "transitions", STRUCTURE_PNG)):
+        if not os.path.isfile(os.path.join(transitions_dir(path), STRUCTURE_PNG)):
             return report_error(self, f"{path} has no transitions yet; run Find Transitions first")
         image = load_structure_image(path)
         context.window_manager.video_sprites_transitions.image_name = image.name

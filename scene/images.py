@@ -9,6 +9,7 @@ import os
 import bpy
 import numpy as np
 
+from ..core.io.library import transitions_dir
 from ..core.transitions.find import STRUCTURE_PNG
 
 __all__ = ["write_rgba", "rgba_to_image", "image_to_rgba", "load_image_file", "show_image", "load_structure_image",
@@ -74,5 +75,5 @@ def show_image(context, image):
 
 def load_structure_image(library_path):
     """Load (or reload) the picture ``LIBRARY/transitions/structure.png`` as an image, one per library."""
-    path = os.path.join(library_path, "transitions", STRUCTURE_PNG)
+    path = os.path.join(transitions_dir(library_path), STRUCTURE_PNG)
     return load_image_file(path, f"{STRUCTURE_IMAGE} {os.path.basename(os.path.normpath(library_path))}")
