@@ -29,7 +29,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from core.extraction.extract import ExtractOptions, extract  # noqa: E402
 from core.io.library import load_library  # noqa: E402
-from core.synth.clip import render_topdown  # noqa: E402
+from core.synth.topdown import render_topdown  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "core"))
 from floor_flow import floor_motion, grey_frames, picture_positions  # noqa: E402

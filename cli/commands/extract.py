@@ -1,5 +1,7 @@
 """``extract FOOTAGE -o LIBRARY``: footage to sprite library."""
 
+import os
+
 from ...core.errors import VideoSpritesError
 from ...core.extraction.extract import ExtractOptions, extract
 from ...core.progress import TextProgress
@@ -50,6 +52,10 @@ def add_arguments(p):
     p.add_argument("--register", choices=("auto", "on", "off"), default="auto",
                    help="register frames to the background when the camera moves (auto: when the footage "
                         "shows it moving; default)")
+    p.add_argument("--clean-plate", metavar="IMAGE_OR_FRAME",
+                   help="key against this background instead of the median of sampled frames: an image of the "
+                        "empty scene (the footage's size), or the number of a frame where the subject is away; "
+                        "for a subject that sits still most of the clip")
     p.add_argument("--subjects", type=int, default=1, metavar="N",
                    help="track N subjects, each into its own library LIBRARY_1 .. LIBRARY_N (default 1)")
     p.add_argument("--min-motion", type=float, default=0.0, metavar="M_PER_S",
@@ -85,6 +91,15 @@ def _between(text):
     return vals
 
 
+def _clean_plate(text):
+    """An image path, or a frame number (digits that are not an existing file)."""
+    if text is None:
+        return None
+    if text.strip().isdigit() and not os.path.exists(text):
+        return int(text)
+    return text
+
+
 def run(args):
     start, stop = _range(args.range)
     opts = ExtractOptions(start=start, stop=stop, key=args.key, key_colour=_rgb(args.key_colour) if args.key_colour else None,
@@ -92,7 +107,7 @@ def run(args):
                           raster_height=args.raster_height, scale=args.scale, fps=args.fps, smooth=args.smooth,
                           camera_model=args.camera_model, known_length=args.known_length,
                           between=_between(args.between), subject_height=args.subject_height,
-                          register=args.register, turns=args.turns)
+                          register=args.register, turns=args.turns, clean_plate=_clean_plate(args.clean_plate))
     result = extract(args.footage, args.output, camera=args.camera, options=opts, overwrite=args.overwrite,
                      progress=None if args.quiet else TextProgress())
     for line in result.summary():

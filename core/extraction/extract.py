@@ -32,10 +32,10 @@ from ..progress import check_cancel, report
 from .billboard import Raster
 from .camera import UNCALIBRATED, Camera, FrameRegistrar, load_camera
 from .footage import open_footage
-from .keying import choose_key, fit_key, frame_background
+from .keying import choose_key, fit_key, frame_background, load_clean_plate
 from .mosaic import BackgroundMosaic
-from .options import DROP_REASONS, ExtractOptions, ExtractResult
-from .sprites import Track, assign, billboard_sprite, detect, movers, overlap, refine
+from .options import DROP_REASONS, ExtractOptions, ExtractResult, still_subject
+from .sprites import Identities, billboard_sprite, detect, movers, overlap, refine
 from .view import camera_motion, fit_raster, uncalibrated_camera
 
 __all__ = ["ExtractOptions", "ExtractResult", "extract", "library_paths", "DROP_REASONS"]
@@ -164,8 +164,12 @@ def _check_camera(camera, opts, clip):
     return camera
 
 
-def _fit_key(clip, samples, opts):
-    """``(kind, reason, pad, model, motion)``: the key fitted to the samples and the background's shift."""
+def _fit_key(clip, samples, opts, plate=None):
+    """``(kind, reason, pad, model, motion)``: the key fitted to the samples and the background's shift.
+
+    ``plate`` is the clean plate (float32 BGR) when one was given: the
+    background instead of the samples' median, and a still camera.
+    """
     if opts.key == "auto":
         kind, reason = choose_key(samples, clip.channels)
     else:
@@ -175,9 +179,10 @@ def _fit_key(clip, samples, opts):
     pad = _ALPHA_PAD if kind == "alpha" else 0
     if pad:
         samples[:] = [_pad(f, pad) for f in samples]
-    model = fit_key(samples, kind, opts.key_colour, opts.shadow_min, opts.softness)
+    model = fit_key(samples, kind, opts.key_colour, opts.shadow_min, opts.softness,
+                    background=None if pad else plate)
     motion = None
-    if kind == "difference" and not pad:
+    if kind == "difference" and not pad and plate is None:
         # Does the background move? Registered neighbouring frames tell (the temporal median's
         # coverage alone misses a slow pan).
         motion = camera_motion(clip, model, opts.start, opts.stop)
@@ -199,14 +204,17 @@ def _fit_camera(camera, clip, opts, samples, model, pad, min_area):
                     "metres_per_pixel": getattr(camera, "metres_per_pixel", None), "scale_from": "camera file"}
 
 
-def _first_pass(clip, camera, opts, progress, cancel):
-    """Sample the clip; choose and fit the key, the camera model, registration and the raster."""
+def _first_pass(clip, camera, opts, progress, cancel, plate=None):
+    """Sample the clip; choose and fit the key, the camera model, registration and the raster.
+
+    ``plate``: the clean plate (float32 BGR), or None for the samples' temporal median.
+    """
     min_area = opts.min_area or max(20, int(2e-4 * clip.size[0] * clip.size[1]))
     report(progress, 0.0, "sampling frames")
     samples = _sample(clip, opts.samples, cancel, opts.start, opts.stop)
     if not samples:
         raise VideoSpritesError(f"{clip.path}: no frame could be decoded in range {opts.start}:{opts.stop}")
-    kind, reason, pad, model, motion = _fit_key(clip, samples, opts)
+    kind, reason, pad, model, motion = _fit_key(clip, samples, opts, plate)
     camera, cam_info = _fit_camera(camera, clip, opts, samples, model, pad, min_area)
     if opts.turns > 1 and camera.model != "topdown":
         raise VideoSpritesError(f"{clip.path}: turned copies need a view from above, but the footage is read as a "
@@ -223,8 +231,10 @@ def _first_pass(clip, camera, opts, progress, cancel):
         registrar = FrameRegistrar(clip.path)
     raster, areas, most = fit_raster(camera, samples, model, opts, min_area)
     if raster is None:
+        still = ("; if the subject sits still most of the clip, give a clean plate (--clean-plate IMAGE_OR_FRAME)"
+                 if kind == "difference" and plate is None else "")
         raise VideoSpritesError(f"{clip.path}: no subject found (checked {len(samples)} frames spread over "
-                                f"the clip with the {kind} key); try another --key")
+                                f"the clip with the {kind} key); try another --key{still}")
     if most < opts.subjects:
         # Told before any library is begun: tracking cannot fill a library for a subject never seen.
         raise VideoSpritesError(f"{clip.path}: {opts.subjects} subjects asked for, but no more than {most} "
@@ -257,9 +267,10 @@ class _SecondPass:
     def __init__(self, first, opts, writers):
         self.first, self.opts, self.writers = first, opts, writers
         n = len(writers)
-        self.tracks = [Track() for _ in range(n)]
         self.dropped = [dict.fromkeys(DROP_REASONS, 0) for _ in range(n)]
         self.max_jump = 0.25 * max(first.clip.size)
+        # which blob is which library's subject: one individual per library (see Identities)
+        self.identities = Identities(n, self.max_jump, first.clip.fps)
         # subject areas from frames where every subject was found apart (seeded from the
         # samples), to tell two touching subjects from one
         self.areas = first.areas
@@ -274,7 +285,11 @@ class _SecondPass:
         self.frames_read += 1
         if first.pad:
             frame = _pad(frame, first.pad)
-        subs = detect(first.small_model, frame, n, first.min_area)
+        if n > 1:
+            # two more than the libraries: others in view are tracked too, so none is taken for them
+            subs, colours = detect(first.small_model, frame, n + 2, first.min_area, colours=True)
+        else:
+            subs, colours = detect(first.small_model, frame, n, first.min_area), None
         fcam = first.camera
         if first.registrar is not None:
             if index not in first.registrar.offsets:
@@ -283,7 +298,8 @@ class _SecondPass:
             fcam = first.camera.shifted(first.registrar.offsets[index])
         if n > 1 and len(self.areas) >= 3:
             # With several subjects, the next-largest blob may be noise.
-            subs = [s for s in subs if s.area >= 0.25 * self._typical_area()]
+            keep = [b for b, s in enumerate(subs) if s.area >= 0.25 * self._typical_area()]
+            subs, colours = [subs[b] for b in keep], [colours[b] for b in keep]
         if not subs:
             background = None
         elif first.mosaic is not None:
@@ -291,10 +307,16 @@ class _SecondPass:
                                                  lambda: frame_background(first.model, frame))
         else:
             background = frame_background(first.model, frame)
-        assigned = assign(self.tracks, subs, self.max_jump) if n > 1 else [subs[0] if subs else None]
+        if n > 1:
+            typical = self._typical_area() if len(self.areas) >= 3 else None
+            assigned = self.identities.step(index, subs, colours, typical)
+        else:
+            assigned = [subs[0] if subs else None]
         taken = []  # subjects already written this frame (by bbox)
         for k, sub in enumerate(assigned):
-            why = self._subject(k, sub, len(subs), index, frame, fcam, background, taken)
+            # a drop reason from the identities (merged, missing, identity), or the subject
+            why = sub if isinstance(sub, str) else self._subject(k, sub, len(subs), index, frame, fcam,
+                                                                 background, taken)
             if why:
                 self.dropped[k][why] += 1
 
@@ -303,12 +325,7 @@ class _SecondPass:
         first, opts, n = self.first, self.opts, len(self.writers)
         if sub is None:
             return "missing"
-        tr = self.tracks[k]
-        tr.last_xy = sub.centroid
-        # Fewer components than subjects, one of them far larger than
-        # a subject usually is: two subjects touch and form one blob.
-        if n > 1 and found < n and len(self.areas) >= 3 and sub.area > 1.5 * self._typical_area():
-            return "merged"
+        tr = self.identities.slots[k]
         if found == n:
             self.areas.append(sub.area)
         if sub.touches_border:
@@ -421,13 +438,18 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     opts.validate()
     dests, existed = _check_targets(dest, opts, overwrite)
     clip = open_footage(footage, fps=opts.fps)
-    first = _first_pass(clip, _check_camera(camera, opts, clip), opts, progress, cancel)
+    plate = None if opts.clean_plate is None else load_clean_plate(opts.clean_plate, clip)
+    first = _first_pass(clip, _check_camera(camera, opts, clip), opts, progress, cancel, plate)
     if first.registrar is not None:
         _register_background(first, opts, progress, cancel)
     source = {"path": os.path.abspath(clip.path), "sha256": file_sha256(clip.path) if os.path.exists(clip.path)
               else None, "kind": clip.kind, "frames": clip.count, "size": list(clip.size)}
     cam_info = first.cam_info
     params = asdict(opts)
+    if isinstance(opts.clean_plate, (str, os.PathLike)):
+        params["clean_plate"] = os.path.abspath(os.fspath(opts.clean_plate))
+    elif opts.clean_plate is not None:
+        params["clean_plate"] = int(opts.clean_plate)  # a frame of the clip
     params.update(key_chosen=first.kind, key_reason=first.reason, key_model=first.model.describe(),
                   min_area_px=first.min_area, camera_model_chosen=cam_info["model"],
                   camera_model_reason=cam_info["reason"], metres_per_pixel=cam_info["metres_per_pixel"])
@@ -439,6 +461,11 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
             entered.append(w.__enter__())
         second = _SecondPass(first, opts, writers)
         second.run(progress, cancel)
+        still = still_subject(first.kind, bool(first.model.local or first.registrar is not None), opts.clean_plate,
+                              second.dropped, second.frames_read)
+        for w in writers:
+            w.params["still_subject"] = still  # in the manifest's params: null, or what was seen and the remedy
+        params["still_subject"] = still
         kept = _finish_libraries(first, opts, second, dests, progress)
     except BaseException as exc:
         for w in reversed(entered):
@@ -449,4 +476,5 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     registrar = first.registrar
     return ExtractResult(dests, first.kind, first.reason, second.frames_read, kept, second.dropped,
                          first.raster.as_dict(), time.perf_counter() - t0, params, cam_info,
-                         dict(registrar.offsets) if registrar is not None else {})
+                         dict(registrar.offsets) if registrar is not None else {},
+                         notes=[still["note"]] if still else [])

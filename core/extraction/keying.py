@@ -15,8 +15,25 @@ frames. A pixel that equals the background scaled by ``s`` in
 ``[shadow_min, 1]`` is explained as shadow (darker, same colour); what the
 scaled background cannot explain is subject. This keeps dark shadows out of the
 mouse's alpha and keeps a black mouse (far darker than any shadow) in it.
+
+A grey subject on a grey floor has a fur rim that the scaled background
+explains too: its soft edge is, pixel for pixel, the floor darkened. Such a
+rim is kept whole by growing the subject's core into the shadow-explained
+pixels connected to it that are darker than ``rim_below`` (the background
+scaled by less than that). The level is learned from the samples
+(:func:`_learn_rim`): the grey rim is a ramp from the subject's colour to the
+floor's, so the area grown rises steadily with the level; a contact shadow
+lying on the floor beside the subject is a plateau, lighter than the rim,
+and is only reached after a gap where raising the level adds no pixels. The
+level stops at that gap, so the shadow stays in the shadow matte. The rim is
+grown at most a fixed fraction of the subject's size from its core, so a grey
+patch beside it (a reflection on the arena's wall) is not taken whole. Measured
+(``bench/bench_key.py``): a grey synthetic mouse's alpha covers 0.76 of its
+true matte without the rim and 1.00 with it; the shared open-field mouse's
+alpha covers 0.68 of its dark area without and 1.00 with it.
 """
 
+import os
 from dataclasses import dataclass, field
 
 import cv2
@@ -25,7 +42,7 @@ import numpy as np
 from ..errors import VideoSpritesError
 
 __all__ = ["KeyModel", "fit_key", "choose_key", "apply_key", "frame_background", "green_fraction", "despill",
-           "noise_level"]
+           "noise_level", "load_clean_plate"]
 
 _KINDS = ("chroma", "difference", "alpha")
 
@@ -59,6 +76,13 @@ class KeyModel:
         Luma of the key colour. Chroma is compared after scaling a pixel up
         to this luma (down to ``shadow_min`` of it), so that a shadow on the
         screen, darker but the same colour, stays background.
+    rim_below : float
+        Difference key: shadow-explained pixels connected to the subject's
+        core whose background scaling is below this are subject (a grey
+        subject's rim); 0 turns it off.
+    rim_width : float
+        The farthest such a rim reaches from the core, pixels (learned with
+        ``rim_below`` from the subject's size).
     """
 
     kind: str
@@ -71,6 +95,8 @@ class KeyModel:
     local: bool = False
     local_kernel: int = 0
     key_y: float = 0.0
+    rim_below: float = 0.0
+    rim_width: float = 0.0
 
     def __post_init__(self):
         self.bg_energy = None if self.background is None else _dot3(self.background, self.background)
@@ -84,12 +110,13 @@ class KeyModel:
                             interpolation=cv2.INTER_AREA)
         k = max((self.local_kernel // factor) | 1, 3) if self.local else 0
         return KeyModel(self.kind, self.key_crcb, self.inner, self.outer, bg, self.noise, self.shadow_min,
-                        self.local, k, self.key_y)
+                        self.local, k, self.key_y, self.rim_below, self.rim_width / factor)
 
     def describe(self):
         """JSON-able parameters (without the background plate)."""
         d = {k: v for k, v in self.__dict__.items() if k not in ("background", "bg_energy")}
-        d.update(inner=float(self.inner), outer=float(self.outer), noise=float(self.noise))
+        d.update(inner=float(self.inner), outer=float(self.outer), noise=float(self.noise),
+                 rim_below=float(self.rim_below), rim_width=float(self.rim_width))
         d["key_crcb"] = [float(v) for v in self.key_crcb]
         return d
 
@@ -137,7 +164,47 @@ def _median_background(samples):
     return np.median(stack, axis=0).astype(np.float32)
 
 
-def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0, moving=None):
+def load_clean_plate(plate, clip):
+    """The clean plate ``plate`` (an image path or a frame index of ``clip``) as float32 BGR, checked.
+
+    Parameters
+    ----------
+    plate : str or os.PathLike or int
+    clip : core.extraction.footage.Footage
+        The footage it is the background of (its size, its frames).
+
+    Raises
+    ------
+    VideoSpritesError
+        The file is missing or unreadable, its size is not the footage's, or
+        the frame does not exist; the message names the file and the sizes.
+    """
+    w, h = clip.size
+    if isinstance(plate, (int, np.integer)) and not isinstance(plate, bool):
+        if not 0 <= int(plate) < clip.count:
+            raise VideoSpritesError(f"clean plate: frame {int(plate)} is not in {clip.path} "
+                                    f"(frames 0 to {clip.count - 1})", path=clip.path)
+        frame = clip.read(int(plate))
+        return np.ascontiguousarray(frame[..., :3]).astype(np.float32)
+    path = os.path.abspath(os.fspath(plate))
+    if not os.path.isfile(path):
+        raise VideoSpritesError(f"clean plate {path} does not exist", path=path)
+    img = cv2.imread(path, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise VideoSpritesError(f"clean plate {path} is not a readable image", path=path)
+    if img.dtype == np.uint16:
+        img = (img >> 8).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        img = np.clip(img * 255.0, 0, 255).astype(np.uint8)
+    if img.ndim == 2:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+    if (img.shape[1], img.shape[0]) != (w, h):
+        raise VideoSpritesError(f"clean plate {path} is {img.shape[1]}x{img.shape[0]} but the footage "
+                                f"{clip.path} is {w}x{h}; give an image of the footage's size", path=path)
+    return np.ascontiguousarray(img[..., :3]).astype(np.float32)
+
+
+def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0, moving=None, background=None):
     """Learn a key from sampled frames.
 
     Parameters
@@ -155,6 +222,9 @@ def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0, moving
     moving : bool or None
         The camera is known to move (True) or to be still (False); None
         decides from how much of the samples the temporal median explains.
+    background : ndarray (H, W, 3), optional
+        A clean plate (the empty scene, BGR) used instead of the temporal
+        median; the camera is then taken to be still.
 
     Returns
     -------
@@ -172,7 +242,14 @@ def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0, moving
         raise VideoSpritesError("no frames to learn the key from")
     if kind == "alpha":
         return KeyModel("alpha")
-    background = _median_background(samples)
+    if background is not None:
+        background = np.ascontiguousarray(np.asarray(background)[..., :3], dtype=np.float32)
+        if background.shape[:2] != samples[0].shape[:2]:
+            raise VideoSpritesError(f"clean plate is {background.shape[1]}x{background.shape[0]} but the frames "
+                                    f"are {samples[0].shape[1]}x{samples[0].shape[0]}")
+        moving = False
+    else:
+        background = _median_background(samples)
     if kind == "chroma":
         if key_colour is None:
             px = background.reshape(-1, 3).astype(np.uint8)
@@ -224,9 +301,108 @@ def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0, moving
     if moving:
         h, w = samples[0].shape[:2]
         k = int(min(max(min(h, w) // 8, 5), 255)) | 1
-        model = KeyModel("difference", (0.0, 0.0), 3.0, 3.0 + 5.0 * softness, None,
-                         _noise(samples, None, k), shadow_min, True, k)
+        return KeyModel("difference", (0.0, 0.0), 3.0, 3.0 + 5.0 * softness, None,
+                        _noise(samples, None, k), shadow_min, True, k)
+    model.rim_below, model.rim_width = _learn_rim(model, samples)
     return model
+
+
+#: levels tried for a grey rim's edge (background scaling), and the highest one taken
+_RIM_STEP = 0.025
+_RIM_TOP = 0.85
+#: a level that adds less than this fraction of the subject's core area ends the rim
+_RIM_GAP = 0.004
+#: soft edge of a grown rim, in background scaling
+_RIM_SOFT = 0.05
+#: a rim reaches at most this fraction of the subject's size (square root of its core's area) from the core
+_RIM_REACH = 0.15
+_K3 = np.ones((3, 3), np.uint8)
+
+
+def _scaling(model, frame):
+    """Per pixel: alpha without the rim, the background's scaling ``s``, how grey the pixel is, the dead zone.
+
+    Grey: the pixel's colour off the line through black and the background
+    colour (grey levels per channel), small for a grey or black subject on a
+    grey floor.
+    """
+    f = np.ascontiguousarray(frame[..., :3]).astype(np.float32)
+    bb = np.maximum(model.bg_energy, 1.0)
+    fb = _dot3(f, model.background)
+    ff = _dot3(f, f)
+    s_c = np.clip(fb / bb, model.shadow_min, 1.0)
+    resid2 = np.maximum(ff - 2.0 * s_c * fb + s_c * s_c * bb, 0.0)
+    alpha = _ramp(np.sqrt(resid2) * (1.0 / (model.noise * 1.7320508)), model.inner, model.outer)
+    off = np.sqrt(np.maximum(ff - fb * fb / bb, 0.0) / 3.0)
+    return alpha, fb / bb, off, _darker(model, bb)
+
+
+def _core(alpha):
+    core = cv2.morphologyEx((alpha > 0.5).astype(np.uint8), cv2.MORPH_OPEN, _K3)
+    return core > 0
+
+
+def _darker(model, bb):
+    """How far below 1 a pixel's background scaling must be for the noise not to explain it."""
+    return 3.0 * model.noise / np.sqrt(np.maximum(bb, 1.0) / 3.0)
+
+
+def _grown(core, s, level, dead, width):
+    """Pixels outside ``core``, darker than ``level`` and than the noise, joined to it through such pixels.
+
+    Grown at most ``width`` pixels (geodesic) from the core, so that a grey
+    patch beside the subject (its reflection on a wall, say) is not taken
+    whole.
+    """
+    cand = (s < level) & (1.0 - s > dead) & ~core
+    if not cand.any() or not core.any():
+        return np.zeros_like(core)
+    allowed = (core | cand).astype(np.uint8)
+    region = core.astype(np.uint8)
+    for _ in range(max(int(round(width)), 1)):
+        nxt = cv2.dilate(region, _K3) & allowed
+        if np.array_equal(nxt, region):
+            break
+        region = nxt
+    return (region > 0) & cand
+
+
+def _learn_rim(model, samples):
+    """``(level, width)``: shadow-explained pixels joined to a subject, darker than ``level``, are its rim (0: none).
+
+    Only for subjects that are grey against the floor (their core lies on the
+    floor colour's line through black): a coloured subject's rim is not
+    explained by the scaled floor and needs no help. The level is raised in
+    steps from ``shadow_min``; while it climbs the rim's ramp every step adds
+    pixels. The first step that adds (almost) none is the gap between the rim
+    and anything lighter (a contact shadow on the floor beside the subject):
+    the level stops there, at most at :data:`_RIM_TOP`.
+    """
+    picks = samples[:: max(len(samples) // 10, 1)][:10]
+    levels = np.arange(model.shadow_min + _RIM_STEP, _RIM_TOP + 1e-9, _RIM_STEP)
+    grown = np.zeros(len(levels))
+    core_area, grey, largest, cases = 0, [], [], []
+    for smp in picks:
+        alpha, s, off, dead = _scaling(model, smp)
+        core = _core(alpha)
+        if core.sum() < 20:
+            continue
+        n, _, stats, _ = cv2.connectedComponentsWithStats(core.astype(np.uint8), connectivity=8)
+        largest.append(int(stats[1:, cv2.CC_STAT_AREA].max()))
+        core_area += int(core.sum())
+        grey.append(float(np.mean(off[core] < 4.0 * model.noise)))
+        cases.append((core, s, dead))
+    if not grey or np.median(grey) < 0.5:
+        return 0.0, 0.0
+    width = max(2.0, _RIM_REACH * float(np.sqrt(np.median(largest))))
+    for core, s, dead in cases:
+        for k, level in enumerate(levels):
+            grown[k] += _grown(core, s, level, dead, width).sum()
+    added = np.diff(np.concatenate([[0.0], grown])) / max(core_area, 1)
+    for k in range(1, len(levels)):
+        if added[k] < _RIM_GAP:
+            return float(levels[k]), width
+    return float(levels[-1]), width
 
 
 def _screen_plate(background, not_screen):
@@ -403,6 +579,11 @@ def apply_key(model, frame, roi=None, background=None, alpha_only=False):
     resid2 = np.maximum(ff - 2.0 * s_c * fb + s_c * s_c * bb, 0.0)
     z = np.sqrt(resid2) * (1.0 / (model.noise * 1.7320508))
     alpha = _ramp(z, model.inner, model.outer)
+    if model.rim_below > 0:
+        # a grey subject's rim: darker than any shadow beside it, joined to its core
+        s = fb / bb
+        rim = _grown(_core(alpha), s, model.rim_below, _darker(model, bb), model.rim_width)
+        alpha = np.where(rim, np.maximum(alpha, _ramp(model.rim_below - s, 0.0, _RIM_SOFT)), alpha)
     if alpha_only:
         return alpha.astype(np.float32), None, None
     lum_b = np.sqrt(bb / 3.0)

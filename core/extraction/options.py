@@ -5,16 +5,20 @@ manifest) and checks them before any frame is read; :class:`ExtractResult` is
 the summary, with the camera model used and the frames dropped by reason.
 """
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import VideoSpritesError
 
-__all__ = ["ExtractOptions", "ExtractResult", "DROP_REASONS", "CAMERA_LABELS"]
+__all__ = ["ExtractOptions", "ExtractResult", "DROP_REASONS", "CAMERA_LABELS", "still_subject"]
 
-#: why a frame gives no sprite, as counted in the summary and the manifest
-DROP_REASONS = ("missing", "border", "cut", "merged", "still")
+#: why a frame gives no sprite, as counted in the summary and the manifest; with several
+#: subjects, ``merged``: the subject shares one blob with another, ``identity``: the
+#: library's subject is gone and another is in view (it does not take the library, see
+#: :class:`core.extraction.sprites.Identities`)
+DROP_REASONS = ("missing", "border", "cut", "merged", "still", "identity")
 
 #: the camera models as the summary names them
 CAMERA_LABELS = {"pinhole": "calibrated", "topdown": "top-down", "side": "side view"}
@@ -82,6 +86,13 @@ class ExtractOptions:
         animal looks like the same animal heading another way, as a mirrored
         one does (the paper's argument for mirroring), and footage that rarely
         heads one way gets runs that do. Quarter turns make the raster square.
+    clean_plate : str or int or None
+        The background to key against instead of the temporal median of the
+        sampled frames: an image of the empty scene (a path, the footage's
+        size), or the index of a frame of the clip where the subject is away.
+        For a subject that sits still most of the clip (the median then holds
+        the subject, and its frames drop as missing). A plate means a still
+        camera.
     """
 
     key: str = "auto"
@@ -105,6 +116,7 @@ class ExtractOptions:
     stop: int = None
     smooth: float = 6.0
     turns: int = 1
+    clean_plate: object = None
 
     def validate(self):
         if self.key not in ("auto", "chroma", "difference", "alpha"):
@@ -151,6 +163,14 @@ class ExtractOptions:
             raise VideoSpritesError("turned copies need a view from above; a side view's subject stands upright")
         if self.start < 0 or (self.stop is not None and self.stop <= self.start):
             raise VideoSpritesError(f"frame range {self.start}:{self.stop} is empty")
+        plate = self.clean_plate
+        if plate is not None:
+            if isinstance(plate, bool) or not isinstance(plate, (str, os.PathLike, int, np.integer)):
+                raise VideoSpritesError(f"clean plate must be an image path or a frame number, got {plate!r}")
+            if isinstance(plate, (int, np.integer)) and plate < 0:
+                raise VideoSpritesError(f"clean plate frame {plate} must not be negative")
+            if isinstance(plate, (str, os.PathLike)) and not os.fspath(plate):
+                raise VideoSpritesError("clean plate: the image path is empty")
         if self.key_colour is not None and (len(self.key_colour) != 3 or
                                             not all(0 <= int(c) <= 255 for c in self.key_colour)):
             raise VideoSpritesError("key colour must be three values from 0 to 255 (R,G,B)")
@@ -163,7 +183,8 @@ class ExtractResult:
     ``camera_model`` names the camera model used, its scale and why (also in
     the manifest as ``camera_model``); ``offsets`` maps each frame index to
     the background's registered shift in pixels (a camera that moves; empty
-    otherwise).
+    otherwise); ``notes`` are lines on what went wrong and what to do (a
+    subject that sat still, say), also ending :meth:`summary`.
     """
 
     libraries: list
@@ -177,6 +198,7 @@ class ExtractResult:
     params: dict = field(default_factory=dict)
     camera_model: dict = field(default_factory=dict)
     offsets: dict = field(default_factory=dict, repr=False)
+    notes: list = field(default_factory=list)
 
     def camera_line(self):
         """One line naming the camera model used, its scale and why (as the key is named)."""
@@ -213,4 +235,46 @@ class ExtractResult:
             why = ", ".join(f"{n} {r}" for r, n in dropped.items() if n) or "none"
             copies = f" ({kept * self.copies} with turned and mirrored copies)" if self.copies > 1 else ""
             lines.append(f"{path}: {kept} sprites{copies}; dropped: {why}")
-        return lines
+        return lines + [f"note: {n}" for n in self.notes]
+
+
+#: more of the frames read than this dropped as missing, with the temporal median: the subject sat still
+STILL_MISSING = 0.5
+
+
+def still_subject(kind, moving, clean_plate, dropped, frames):
+    """What to tell when most frames dropped as missing against a temporal median, or None.
+
+    The temporal median of a still camera's frames is the empty scene only
+    when the subject moves about; one that sits still in most of them is in
+    the median, and keyed against it, it vanishes (its frames drop as
+    "missing" with no other reason). A clean plate is the remedy.
+
+    Parameters
+    ----------
+    kind : str
+        The key used.
+    moving : bool
+        The camera moves (its background is no temporal median).
+    clean_plate : str or int or None
+        The clean plate given.
+    dropped : list of dict
+        Each library's drop counts by reason.
+    frames : int
+        Frames read.
+
+    Returns
+    -------
+    dict or None
+        ``missing``, ``frames`` and ``note`` (the summary's line).
+    """
+    if kind != "difference" or moving or clean_plate is not None or frames <= 0:
+        return None
+    missing = max(d.get("missing", 0) for d in dropped) if dropped else 0
+    if missing <= STILL_MISSING * frames:
+        return None
+    note = (f"{missing} of {frames} frames dropped as missing: the subject seems to sit still for most of the "
+            "clip, so the background (the median of the sampled frames) holds it and it keys as background; "
+            "give a clean plate (an image of the empty scene, or the number of a frame where the subject is "
+            "away: --clean-plate IMAGE_OR_FRAME)")
+    return {"missing": int(missing), "frames": int(frames), "note": note}

@@ -1,5 +1,6 @@
 """Synthetic footage with exact ground truth: any camera, crowd or crop, for tests and benchmarks.
 
-:mod:`.clip` renders a clip and its truth; :mod:`.creature` is the walking quadruped; :mod:`.scene`
-the camera, floor and rasteriser.
+:mod:`.clip` renders a clip and its truth; :mod:`.topdown` clips seen from above (a grey arena
+mouse with a fur rim among them); :mod:`.crowd` several creatures whose blobs cross;
+:mod:`.creature` is the walking quadruped; :mod:`.scene` the camera, floor and rasteriser.
 """

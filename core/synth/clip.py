@@ -29,14 +29,15 @@ import cv2
 import numpy as np
 
 from ..errors import VideoSpritesError
+from ..io.atomic import probe_writable
 from ..io.json_files import read_json
 from ..io.npystream import NpyStreamWriter
 from ..progress import check_cancel, report
 from .creature import LEGS, RUN_THRESHOLD, STOP_SPEED, FootPlanter, Walker, dimensions, pose
 from .scene import CreatureRasteriser, NoiseBank, green_background, plate_background, synth_camera
 
-__all__ = ["TRUTH_FORMAT", "TRUTH_VERSION", "BACKGROUNDS", "SynthScene", "render_frames", "render_topdown",
-           "synthesize", "load_truth", "truth_arrays", "output_paths"]
+__all__ = ["TRUTH_FORMAT", "TRUTH_VERSION", "BACKGROUNDS", "SynthScene", "render_frames", "synthesize", "load_truth",
+           "truth_arrays", "output_paths"]
 
 TRUTH_FORMAT = "video-sprites-synth-truth"
 TRUTH_VERSION = 1
@@ -267,8 +268,11 @@ def _check_output(out_path):
     folder = os.path.dirname(out)
     if not os.path.isdir(folder):
         raise VideoSpritesError(f"cannot write {out_path}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise VideoSpritesError(f"cannot write {out_path}: folder {folder} is not writable")
+    try:
+        probe_writable(folder)
+    except OSError as err:
+        raise VideoSpritesError(f"cannot write {out_path}: folder {folder} is not writable "
+                                f"({err.strerror or err})") from None
     if os.path.isdir(out):
         raise VideoSpritesError(f"cannot write {out_path}: it is a folder")
 
@@ -448,83 +452,3 @@ def truth_arrays(truth):
     out["stance"] = np.array([r["stance"] for r in f], bool).reshape(len(f), 4)
     out["bbox"] = np.array([r["bbox"] if r["bbox"] is not None else [-1] * 4 for r in f], int).reshape(len(f), 4)
     return out
-
-
-def render_topdown(frames=120, size=(320, 240), metres_per_pixel=0.00125, pan=(0.0, 0.0), textured=True,
-                   still=False, seed=0):
-    """A top-down clip at a known scale, optionally with a camera that pans: frames and truth in memory.
-
-    A dark elliptical "mouse" (36 x 16 px) walks a smooth loop over a light
-    floor seen from straight above. With ``pan`` the camera moves by that
-    many pixels per frame (x right, y down), so the floor's content moves the
-    other way; the mouse's loop is carried along with the camera so that it
-    stays in view (with ``still`` it stands still on the floor instead).
-
-    Parameters
-    ----------
-    frames : int
-    size : (int, int)
-        Width and height, pixels.
-    metres_per_pixel : float
-        The floor's scale.
-    pan : (float, float)
-        Camera motion, pixels per frame.
-    textured : bool
-        A floor with fine texture (registrable) or a flat one (not).
-    still : bool
-        The mouse stands still on the floor.
-    seed : int
-
-    Returns
-    -------
-    iterator of (bgr, row)
-        ``bgr`` (H, W, 3) uint8; ``row`` with ``index``, ``ground`` (metres,
-        world origin at the first frame's centre, y up), ``ground_px`` (the
-        mouse's centre in this frame, pixels) and ``offset`` (the floor's
-        shift in this frame from the first, pixels).
-    """
-    frames, seed, size, _, _ = _validate(frames, seed, size, "plate", 30.0)
-    if not metres_per_pixel > 0:
-        raise VideoSpritesError("metres_per_pixel must be positive")
-    w, h = size
-    pan = np.asarray(pan, float).reshape(2)
-    rng = np.random.default_rng([seed, 7])
-    margin = int(np.ceil(np.abs(pan).max() * frames)) + 8
-    fh, fw = h + 2 * margin, w + 2 * margin
-    if textured:
-        floor = 175.0 + 50.0 * cv2.GaussianBlur(rng.standard_normal((fh, fw)).astype(np.float32), (0, 0), 3.0)
-        floor += cv2.GaussianBlur(rng.standard_normal((fh, fw)).astype(np.float32), (0, 0), 12.0) * 120.0
-    else:
-        floor = np.full((fh, fw), 175.0, np.float32)
-    floor = np.clip(floor, 120, 230).astype(np.float32)
-    noise_rng = np.random.default_rng([seed, 8])
-    centre = np.array([w / 2.0, h / 2.0])
-    amp = np.array([0.3 * w, 0.25 * h])
-
-    def loop(k):
-        t = 2 * np.pi * k / 90.0
-        return centre + amp * np.array([np.sin(t), np.sin(2 * t) / 2]), amp * np.array([np.cos(t), np.cos(2 * t)])
-
-    for k in range(frames):
-        cam = pan * k  # camera position, pixels from the first frame's
-        if still:
-            pos, vel = centre + np.array([-0.2 * w, 0.1 * h]), np.array([1.0, 0.3])
-        else:
-            pos, vel = loop(k)
-            pos = pos + cam
-        # the sensor integrates the floor over each pixel: sample it 4x finer, then average
-        M = np.float32([[0.25, 0, margin + cam[0] - 0.375], [0, 0.25, margin + cam[1] - 0.375]])
-        img = cv2.warpAffine(floor, M, (4 * w, 4 * h), flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)
-        img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
-        img = cv2.merge([img * 0.95, img, img * 0.9])
-        inframe = pos - cam
-        ang = float(np.degrees(np.arctan2(vel[1], vel[0])))
-        fx = tuple(int(round(v * 16)) for v in inframe)
-        body = np.zeros((h, w), np.float32)
-        cv2.ellipse(body, fx, (18 * 16, 8 * 16), ang, 0, 360, 1.0, -1, cv2.LINE_AA, 4)
-        img = img * (1 - body[..., None]) + 30.0 * body[..., None]
-        img += noise_rng.normal(0.0, 2.0, img.shape).astype(np.float32)
-        bgr = np.clip(img + 0.5, 0, 255).astype(np.uint8)
-        g = (pos - centre) * metres_per_pixel * np.array([1.0, -1.0])
-        yield bgr, {"index": k, "ground": [float(g[0]), float(g[1])], "ground_px": [float(v) for v in inframe],
-                    "offset": [float(-cam[0]), float(-cam[1])]}

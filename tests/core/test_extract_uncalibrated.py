@@ -13,7 +13,7 @@ from core.errors import VideoSpritesError
 from core.extraction.extract import ExtractOptions, extract
 from core.io.library import load_library
 from core.io.library_writer import LibraryWriter
-from core.synth.clip import render_topdown
+from core.synth.topdown import render_topdown
 
 from floor_flow import floor_motion, grey_frames, picture_positions
 
