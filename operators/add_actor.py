@@ -1,9 +1,10 @@
 """Add Sprite Actor, and Face Camera for actors made before the camera.
 
-Add Sprite Actor puts an upright sprite plane of a listed library at the 3D
-cursor, dropped onto the ground (z = 0), facing the scene camera
-(:func:`scene.actors.create_actor`). Face Camera points every actor's Locked
-Track at the scene's camera, for a camera added or replaced later.
+Add Sprite Actor puts a sprite plane of a listed library at the 3D cursor,
+dropped onto the ground (z = 0): upright and facing the scene camera, or
+lying flat for top-down footage (:func:`scene.actors.create_actor`). Face
+Camera points every upright actor's Locked Track at the scene's camera, for a
+camera added or replaced later (flat actors face up and keep no Locked Track).
 """
 
 import bpy
@@ -69,7 +70,7 @@ class VIDEO_SPRITES_OT_add_actor(bpy.types.Operator):
         obj.select_set(True)
         context.view_layer.objects.active = obj
         _show_materials(context)
-        if context.scene.camera is None:
+        if context.scene.camera is None and not actors.lies_flat(obj):
             self.report({"WARNING"}, f"Added {obj.name!r}; the scene has no camera to face "
                                      "(add one, then use Face Camera)")
         else:
@@ -78,7 +79,7 @@ class VIDEO_SPRITES_OT_add_actor(bpy.types.Operator):
 
 
 class VIDEO_SPRITES_OT_face_camera(bpy.types.Operator):
-    """Turn every sprite actor to face the scene's camera (about world Z)"""
+    """Turn every upright sprite actor to face the scene's camera (about world Z); flat ones face up"""
 
     bl_idname = "video_sprites.face_camera"
     bl_label = "Face Camera"
@@ -98,9 +99,16 @@ class VIDEO_SPRITES_OT_face_camera(bpy.types.Operator):
     def execute(self, context):
         scene = context.scene
         objs = actors.actor_objects(scene)
+        flat = 0
         for obj in objs:
             actors.face_camera(obj, scene.camera)
-        self.report({"INFO"}, f"{len(objs)} actor{'s' if len(objs) != 1 else ''} face {scene.camera.name!r}")
+            flat += actors.lies_flat(obj)
+        turned = len(objs) - flat
+        message = f"{turned} actor{'s' if turned != 1 else ''} face {scene.camera.name!r}"
+        if flat:
+            message += (f"; {flat} lie{'s' if flat == 1 else ''} flat (top-down footage) and "
+                        f"face{'s' if flat == 1 else ''} up")
+        self.report({"INFO"}, message)
         return {"FINISHED"}
 
 

@@ -1,4 +1,9 @@
-"""Camera from File: a Blender camera with the footage's calibrated pose and lens (:mod:`scene.camera`)."""
+"""Camera from File: a Blender camera that sees the ground as the footage did (:mod:`scene.camera`).
+
+A calibrated camera gives a perspective camera with its pose and lens; a
+top-down one an orthographic camera straight down, a side-view one an
+orthographic level camera; the report names which, how wide, and the size.
+"""
 
 import os
 
@@ -13,7 +18,7 @@ from ._report import reports_errors
 
 
 class VIDEO_SPRITES_OT_camera_from_file(bpy.types.Operator, ImportHelper):
-    """A camera with the footage's calibrated pose and lens (CAMERA.json, or the library's own)"""
+    """A camera that sees the ground as the footage did (CAMERA.json, or the library's own): calibrated, top-down or side view"""
 
     bl_idname = "video_sprites.camera_from_file"
     bl_label = "Camera from File"
@@ -40,7 +45,8 @@ class VIDEO_SPRITES_OT_camera_from_file(bpy.types.Operator, ImportHelper):
         else:
             source = self.filepath
         obj = camera.camera_from_file(scene, source)
-        self.report({"INFO"}, f"scene camera: {obj.name}, {scene.render.resolution_x}x{scene.render.resolution_y}")
+        self.report({"INFO"}, f"scene camera: {obj.name}, {camera.camera_summary(obj)}, "
+                              f"{scene.render.resolution_x}x{scene.render.resolution_y}")
         return {"FINISHED"}
 
 

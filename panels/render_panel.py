@@ -10,6 +10,7 @@ import textwrap
 import bpy
 
 from ..scene import bake, plate
+from ..scene.camera import camera_summary
 
 
 class VSPRITES_PT_render(bpy.types.Panel):
@@ -55,7 +56,13 @@ class VSPRITES_PT_render(bpy.types.Panel):
 
         box = layout.box()
         box.label(text="Camera", icon="CAMERA_DATA")
-        box.label(text=scene.camera.name if scene.camera is not None else "No scene camera")
+        cam = scene.camera
+        if cam is None:
+            box.label(text="No scene camera")
+        elif cam.type == "CAMERA" and "video_sprites_model" in cam:  # made by Footage Camera / From File
+            box.label(text=f"{cam.name}: {camera_summary(cam)}")
+        else:
+            box.label(text=cam.name)
         row = box.row(align=True)
         row.operator("video_sprites.camera_from_file", text="Footage Camera").from_library = True
         row.operator("video_sprites.camera_from_file", text="From File...").from_library = False

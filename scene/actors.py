@@ -1,11 +1,21 @@
-"""Sprite actors: upright planes that show one sprite of their library.
+"""Sprite actors: planes that show one sprite of their library, facing the camera the footage had.
 
 An actor is a mesh object with ``video_sprites_actor.is_actor`` set. Its quad
-stands upright (vertices in the object's XZ plane, face normal -Y, object
-rotation 0) and has the library raster's metric size, with the origin at the
-sprite's ground point: column ``width / 2``, row ``ground_row`` (Section 3's
-ground-standing billboard). A Locked Track constraint turns it about world Z
-to face the scene camera, the way the footage camera saw the subject.
+has the library raster's metric size, with the origin at the sprite's ground
+point: column ``width / 2``, row ``ground_row`` (Section 2.1's billboard). How
+it stands follows the library's camera model (the manifest's ``camera``):
+
+* side-view and calibrated footage (``side``, ``pinhole``): upright, vertices
+  in the object's XZ plane, face normal -Y, object rotation 0. A Locked Track
+  constraint turns it about world Z to face the scene camera, the way the
+  footage camera saw the subject.
+* top-down footage (``topdown``): flat on the ground, face normal +Z, its
+  image axes fixed to the ground the way the footage saw them (core's topdown
+  camera: image x along world +x, image y, down, along world -y; a turned
+  sprite is a turned picture in the library), and no Locked Track. The ground
+  point is the raster's centre (``ground_row = height / 2``), the subject's
+  centroid. The quad floats :data:`FLAT_LIFT` above its origin, so the
+  ground's shadow catcher (z = 0) does not cut through it.
 
 Its material is unshaded: Emission from the preview image's colour, mixed with
 a Transparent BSDF by the image's alpha (straight alpha, as the library stores
@@ -22,13 +32,15 @@ from .images import write_rgba
 from .libraries import library_abspath, open_library
 from .materials import unshaded_sprite
 
-__all__ = ["actor_objects", "create_actor", "set_library", "face_camera", "show_sprite", "preview_image",
-           "forget_shown", "FACE_CAMERA", "SPRITE_NODE"]
+__all__ = ["actor_objects", "create_actor", "set_library", "face_camera", "lies_flat", "library_lies_flat",
+           "show_sprite", "preview_image", "forget_shown", "FACE_CAMERA", "SPRITE_NODE", "FLAT_LIFT"]
 
 #: name of the Locked Track constraint that faces the camera
 FACE_CAMERA = "VS Face Camera"
 #: name of the material's image node that shows the sprite
 SPRITE_NODE = "VS Sprite"
+#: metres a flat (top-down) actor's quad lies above its origin on the ground
+FLAT_LIFT = 0.001
 
 # image session_uid -> (library path, id of the opened Library, sprite) on show. The pixels of a
 # generated image are not saved with the .blend, so the preview forgets this on load.
@@ -86,17 +98,44 @@ def _raster_size(library):
     return int(r["width"]), int(r["height"]), float(r["metres_per_pixel"]), int(r["ground_row"])
 
 
+def library_lies_flat(library):
+    """True when ``library`` (a core Library) was filmed from above: its actors lie on the ground."""
+    camera = library.camera
+    return isinstance(camera, dict) and camera.get("model") == "topdown"
+
+
+def lies_flat(obj):
+    """True when actor ``obj``'s plane lies flat (all its vertices at one height): a top-down actor."""
+    mesh = getattr(obj, "data", None)
+    verts = getattr(mesh, "vertices", None)
+    if not verts:
+        return False
+    co = np.empty(3 * len(verts), np.float64)
+    verts.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    extent = np.ptp(co, axis=0)
+    return bool(extent[2] < 1e-6 and extent[0] > 0 and extent[1] > 0)
+
+
 def _quad(library):
-    """Vertices (4, 3) of the upright quad: XZ plane, origin at the ground point, normal -Y."""
+    """Vertices (4, 3) of the quad, origin at the ground point, counter-clockwise seen from the front.
+
+    Upright: XZ plane, normal -Y, image up along +Z. Flat (top-down): XY plane
+    at :data:`FLAT_LIFT`, normal +Z, image up (raster row 0) along +Y.
+    """
     w, h, mpp, ground = _raster_size(library)
     half = 0.5 * w * mpp
     top, bottom = ground * mpp, -(h - ground) * mpp
+    if library_lies_flat(library):
+        z = FLAT_LIFT
+        return np.array([(-half, bottom, z), (half, bottom, z), (half, top, z), (-half, top, z)], np.float32)
     return np.array([(-half, 0.0, bottom), (half, 0.0, bottom), (half, 0.0, top), (-half, 0.0, top)], np.float32)
 
 
 def _build_mesh(name, library):
     mesh = bpy.data.meshes.new(name)
-    # Counter-clockwise seen from -Y, so the face normal is -Y; UV (0, 0) is the image's bottom left.
+    # Counter-clockwise seen from the front (-Y upright, +Z flat), so the face normal points there;
+    # UV (0, 0) is the image's bottom left.
     mesh.from_pydata(_quad(library).tolist(), [], [(0, 1, 2, 3)])
     uv = mesh.uv_layers.new(name="UVMap")
     uv.data.foreach_set("uv", np.array([(0, 0), (1, 0), (1, 1), (0, 1)], np.float32).ravel())
@@ -142,12 +181,18 @@ def _open(library_item):
 def face_camera(obj, camera):
     """Make (or re-target) ``obj``'s Locked Track to ``camera``: -Y towards it, turning about Z.
 
-    Returns the constraint, or None when there is no camera and no constraint yet.
+    An actor that lies flat (top-down footage) faces up whatever the camera:
+    its Locked Track, if it has one, is removed.
+
+    Returns the constraint, or None when there is no camera and no constraint
+    yet, or the actor lies flat.
     """
     con = obj.constraints.get(FACE_CAMERA)
-    if con is not None and con.type != "LOCKED_TRACK":
+    if con is not None and (con.type != "LOCKED_TRACK" or lies_flat(obj)):
         obj.constraints.remove(con)
         con = None
+    if lies_flat(obj):
+        return None
     if con is None:
         if camera is None:
             return None
@@ -174,7 +219,8 @@ def create_actor(context, library_item, name=None, location=None):
     Returns
     -------
     bpy.types.Object
-        Linked into the active collection, facing the scene camera when there is one.
+        Linked into the active collection: flat on the ground for a top-down
+        library, else upright and facing the scene camera when there is one.
 
     Raises
     ------
@@ -205,9 +251,13 @@ def create_actor(context, library_item, name=None, location=None):
 def set_library(obj, library_item):
     """Switch actor ``obj`` to ``library_item``: new plane size and image size, sprite re-shown.
 
+    A library filmed another way (top-down after side view, say) lays the
+    plane down or stands it up, and drops or adds its Locked Track.
+
     Raises VideoSpritesError (nothing changed) when the library cannot be opened.
     """
     library = _open(library_item)
+    was_flat = lies_flat(obj)
     mesh = obj.data
     if len(mesh.vertices) == 4:
         mesh.vertices.foreach_set("co", _quad(library).ravel())
@@ -219,6 +269,11 @@ def set_library(obj, library_item):
             obj.data.materials.append(mat)
         if old.users == 0:
             bpy.data.meshes.remove(old)
+    con = obj.constraints.get(FACE_CAMERA)
+    if lies_flat(obj) and con is not None:
+        face_camera(obj, None)  # laid down: no Locked Track
+    elif was_flat and not lies_flat(obj):  # stood up: face the scene camera, as a new actor does
+        face_camera(obj, getattr(getattr(bpy.context, "scene", None), "camera", None))
     settings = obj.video_sprites_actor
     if settings.library != library_item.name:  # set from the panel, it is already; setting it calls us again
         settings.library = library_item.name

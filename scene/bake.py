@@ -8,7 +8,8 @@ shows its sequence through an object-linked material slot (the mesh keeps the
 preview material underneath, :func:`unbake` brings it back), and is hidden
 (``hide_render``, ``hide_viewport``, constant keys) outside its frames, where
 the sequence has no image. The solve's ``delta_location`` keys move it and
-its Locked Track faces the camera, so a baked .blend renders with neither the
+its Locked Track faces the camera (a top-down actor lies flat and has none;
+its shadow is in the same raster, on the ground under it), so a baked .blend renders with neither the
 add-on's handlers nor its drivers: only images (relative paths) and keys.
 
 The folder is the scene's Bake Folder setting (``//sprites``, beside the

@@ -3,7 +3,8 @@
 Everything is checked before the first frame is rendered: the scene is baked
 and its images exist (:func:`.bake.bake_state`), it has a camera, some actor
 stands in that camera's view in some frame, and the output folder is
-writable. Frames are rendered into a hidden folder beside the output and moved
+writable (an actor seen edge-on, an upright card under an overhead camera,
+is not on show). Frames are rendered into a hidden folder beside the output and moved
 into place only once all of them are done, so a failure or a cancel leaves
 the output folder as it was; the movie is written under a temporary name and
 renamed.
@@ -105,15 +106,43 @@ def _frames(scene, frames):
     return frames
 
 
+#: projected area (render pixels) below which a plane counts as seen edge-on, not shown
+_MIN_SHOWN_AREA = 1.0
+
+
 def _in_view(scene, cam, obj):
-    """True when some corner of ``obj``'s plane lies inside the camera's frame, in front of it."""
+    """True when ``obj`` is on show: some face turns a visible area to the camera, some corner in its frame.
+
+    A face is projected into the render (at its resolution); one of less than
+    a pixel, such as an upright card under an overhead camera, seen edge-on,
+    shows nothing. Objects without faces fall back to their bounding box.
+    """
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
 
     mw = obj.matrix_world
-    for corner in obj.bound_box:
-        p = world_to_camera_view(scene, cam, mw @ Vector(corner))
-        if p.z > 0 and 0.0 <= p.x <= 1.0 and 0.0 <= p.y <= 1.0:
+    r = scene.render
+    scale = r.resolution_percentage / 100.0
+    w, h = r.resolution_x * scale, r.resolution_y * scale
+
+    def view(co):
+        return world_to_camera_view(scene, cam, mw @ Vector(co))
+
+    def inside(p):
+        return p.z > 0 and 0.0 <= p.x <= 1.0 and 0.0 <= p.y <= 1.0
+
+    mesh = obj.data if obj.type == "MESH" else None
+    if mesh is None or not mesh.polygons:
+        return any(inside(view(c)) for c in obj.bound_box)
+    points = [view(v.co) for v in mesh.vertices]
+    for poly in mesh.polygons:
+        ps = [points[i] for i in poly.vertices]
+        if not any(inside(p) for p in ps):
+            continue
+        area = 0.0
+        for a, b in zip(ps, ps[1:] + ps[:1]):
+            area += (a.x * w) * (b.y * h) - (b.x * w) * (a.y * h)
+        if abs(area) / 2.0 >= _MIN_SHOWN_AREA:
             return True
     return False
 
@@ -122,7 +151,8 @@ def check_ready(scene, frames=None):
     """Raise VideoSpritesError unless ``scene`` can be rendered at ``frames``; returns the frames.
 
     Checks the bake, the camera, and that some actor is in the camera's view
-    at some of the frames (the scene's current frame is put back).
+    at some of the frames, turned to it (not edge-on); the scene's current
+    frame is put back.
     """
     reason = bake_state(scene)
     if reason is not None:
@@ -144,7 +174,8 @@ def check_ready(scene, frames=None):
         scene.frame_set(keep)
     if not seen:
         raise VideoSpritesError(f"cannot render: the camera {cam.name!r} looks away from every actor in frames "
-                                f"{frames[0]}-{frames[-1]}; aim it at them or use Camera from File")
+                                f"{frames[0]}-{frames[-1]} (or sees them edge-on); aim it at them or use "
+                                "Camera from File")
     return frames
 
 

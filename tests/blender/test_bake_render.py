@@ -508,10 +508,10 @@ def test_camera_from_file_projects_like_the_calibration(addon, tmp_path):
         # Blender: x right from the left edge, y up from the bottom, in [0, 1]; pixel centres at half-integers
         got_u, got_v = q.x * SIZE[0] - 0.5, (1.0 - q.y) * SIZE[1] - 0.5
         assert abs(got_u - u) < 0.05 and abs(got_v - v) < 0.05, (p, (got_u, got_v), (u, v))
+    # a top-down map scale makes an orthographic camera straight down (tests/blender/test_topdown_actors.py)
     topdown = _mod(addon, "core.extraction.camera").Camera(SIZE, metres_per_pixel=0.01)
-    with pytest.raises(VideoSpritesError(addon), match="top-down"):
-        _mod(addon, "scene.camera").camera_from_file(scene, topdown, name="Other")
-    assert "Other" not in bpy.data.objects
+    other = _mod(addon, "scene.camera").camera_from_file(scene, topdown, name="Other")
+    assert scene.camera == other and other.data.type == "ORTHO"
 
 
 def test_shadow_catcher_darkens_the_plate_under_a_3d_object(addon, tmp_path):
