@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .term import Term
+from .term import Term, TermReport
 
 __all__ = ["CollisionTerm"]
 
@@ -98,7 +98,7 @@ class CollisionTerm(Term):
         return keys[order], pts[order]
 
     def value(self, world):
-        return self.report(world)["cost"]
+        return self.report(world).cost
 
     def pair_distances(self, world):
         """Distances (G, K, K) of the members on the timeline, ``inf`` where one is absent."""
@@ -121,9 +121,10 @@ class CollisionTerm(Term):
         names = [world.models[i].spec.name for i in self.members]
         violated = [[names[iu[0][p]], names[iu[1][p]]] for p in pairs]
         mind = float(dd[np.isfinite(dd)].min()) if np.isfinite(dd).any() else float("inf")
-        return {"cost": cost, "terms": {"collision": cost},
-                "measures": {"violated_pairs": len(violated), "violating_steps": int(close.sum()),
+        return TermReport(cost=cost,
+                          terms={"collision": cost},
+                          measures={"violated_pairs": len(violated), "violating_steps": int(close.sum()),
                              "min_distance": mind, "pairs": violated[:50]},
-                "unmet": bool(violated),
-                "reason": f"{len(violated)} pairs come closer than d_min = {self.spec.d_min:g} m "
-                          f"(closest {mind:.3g} m)" if violated else ""}
+                          unmet=bool(violated),
+                          reason=f"{len(violated)} pairs come closer than d_min = {self.spec.d_min:g} m "
+                          f"(closest {mind:.3g} m)" if violated else "")

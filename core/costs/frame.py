@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .term import Term
+from .term import Term, TermReport
 
 __all__ = ["FrameTerm"]
 
@@ -40,7 +40,9 @@ class FrameTerm(Term):
         frac = 1.0 - float(out.mean())
         unmet = frac < self.spec.min_fraction
         cost = float(self.spec.strength * out.sum())
-        return {"cost": cost, "terms": {"frame": cost}, "measures": {"fraction_tagged": frac},
-                "unmet": bool(unmet),
-                "reason": f"only {frac:.0%} of the window's steps use sprites tagged {list(self.spec.tags)} "
-                          f"(wanted {self.spec.min_fraction:.0%})" if unmet else ""}
+        return TermReport(cost=cost,
+                          terms={"frame": cost},
+                          measures={"fraction_tagged": frac},
+                          unmet=bool(unmet),
+                          reason=f"only {frac:.0%} of the window's steps use sprites tagged {list(self.spec.tags)} "
+                          f"(wanted {self.spec.min_fraction:.0%})" if unmet else "")

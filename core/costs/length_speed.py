@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .term import Term
+from .term import Term, TermReport
 
 __all__ = ["LengthTerm", "SpeedTerm"]
 
@@ -29,9 +29,11 @@ class LengthTerm(Term):
         n = len(world.seqs[self.actors[0]])
         cost = float(self.spec.strength * max(self.spec.min_length - n, 0))
         unmet = n < self.spec.min_length
-        return {"cost": cost, "terms": {"length": cost}, "measures": {"length": n},
-                "unmet": bool(unmet),
-                "reason": f"{n} frames, shorter than {self.spec.min_length}" if unmet else ""}
+        return TermReport(cost=cost,
+                          terms={"length": cost},
+                          measures={"length": n},
+                          unmet=bool(unmet),
+                          reason=f"{n} frames, shorter than {self.spec.min_length}" if unmet else "")
 
 
 class SpeedTerm(Term):
@@ -61,6 +63,8 @@ class SpeedTerm(Term):
         seq = world.seqs[self.actors[0]]
         cost = float(self.per_sprite[seq].sum())
         m = world.models[self.actors[0]]
-        return {"cost": cost, "terms": {"speed": cost},
-                "measures": {"mean_speed": float(m.speed[seq].mean()), "reference_speed": self.vref},
-                "unmet": False, "reason": ""}
+        return TermReport(cost=cost,
+                          terms={"speed": cost},
+                          measures={"mean_speed": float(m.speed[seq].mean()), "reference_speed": self.vref},
+                          unmet=False,
+                          reason="")

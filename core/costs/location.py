@@ -3,7 +3,7 @@
 import numpy as np
 
 from .state import rows_at
-from .term import Term
+from .term import Term, TermReport
 
 __all__ = ["LocationTerm"]
 
@@ -129,8 +129,9 @@ class LocationTerm(Term):
         cost = float(self.spec.strength * np.sum(d ** 2))
         mean = float(d.mean()) if d.size else 0.0
         unmet = mean > self.spec.tolerance
-        return {"cost": cost, "terms": {"location": cost},
-                "measures": {"mean_distance": mean, "max_distance": float(d.max()) if d.size else 0.0},
-                "unmet": bool(unmet),
-                "reason": f"mean distance to the target {mean:.3g} m exceeds the tolerance "
-                          f"{self.spec.tolerance:g} m" if unmet else ""}
+        return TermReport(cost=cost,
+                          terms={"location": cost},
+                          measures={"mean_distance": mean, "max_distance": float(d.max()) if d.size else 0.0},
+                          unmet=bool(unmet),
+                          reason=f"mean distance to the target {mean:.3g} m exceeds the tolerance "
+                          f"{self.spec.tolerance:g} m" if unmet else "")

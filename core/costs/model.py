@@ -150,7 +150,7 @@ class CostModel:
         names = [m.spec.name for m in self.models]
         ids = {c.index: getattr(c, "id", None) for c in self.spec.constraints}
         for t in self.terms:
-            r = t.report(self.world)
+            r = t.report(self.world).as_dict()
             entry = {"constraint": t.index, "id": None if t.index is None else ids.get(t.index),
                      "type": t.kind, "actors": [names[i] for i in t.actors]}
             entry.update(r)

@@ -9,7 +9,7 @@ import numpy as np
 
 from .footage import footage_motion
 from .state import STILL, wrap_angle
-from .term import Term
+from .term import Term, TermReport
 
 __all__ = ["PathTerm", "Polyline", "polyline_distance", "path_tightest_turn"]
 
@@ -358,10 +358,11 @@ class PathTerm(Term):
             reasons.append("; ".join(why))
         if mean > s.tolerance:
             reasons.append(f"mean distance to the path {mean:.3g} m exceeds the tolerance {s.tolerance:g} m")
-        return {"cost": float(ca + cd + cr),
-                "terms": {"angle": float(ca), "distance": float(cd), "remaining": float(cr)},
-                "measures": {"mean_distance": mean, "max_distance": float(d.max()) if d.size else 0.0,
+        return TermReport(cost=float(ca + cd + cr),
+                          terms={"angle": float(ca), "distance": float(cd), "remaining": float(cr)},
+                          measures={"mean_distance": mean, "max_distance": float(d.max()) if d.size else 0.0,
                              "remaining": rem, "path_length": self.line.total, "path_tightest_turn": tight,
                              "footage_tightest_turn": motion["tight_radius"],
                              "footage_fastest_run": motion["fast_speed"], "needed_s": need},
-                "unmet": bool(reasons), "reason": "; ".join(reasons)}
+                          unmet=bool(reasons),
+                          reason="; ".join(reasons))

@@ -3,7 +3,7 @@
 import numpy as np
 
 from .state import FAR, STILL, Batch, append_rows
-from .term import Term
+from .term import Term, TermReport
 
 __all__ = ["SmoothnessTerm", "JUMP_SPACING_S", "jump_spacing", "typical_jump_cost", "jump_stats"]
 
@@ -148,9 +148,11 @@ class SmoothnessTerm(Term):
         stats = jump_stats(self.model, seq)
         measures = {"transitions": stats["jumps"], "missing_transitions": missing}
         measures.update({k: v for k, v in stats.items() if k != "jumps"})
-        return {"cost": smooth + cascade, "terms": {"smoothness": smooth, "cascade": cascade},
-                "measures": measures,
-                "unmet": missing > 0, "reason": f"{missing} transitions do not exist" if missing else ""}
+        return TermReport(cost=smooth + cascade,
+                          terms={"smoothness": smooth, "cascade": cascade},
+                          measures=measures,
+                          unmet=missing > 0,
+                          reason=f"{missing} transitions do not exist" if missing else "")
 
 
 #: jumps closer than this (seconds) are charged as a cascade (see :class:`SmoothnessTerm`). The

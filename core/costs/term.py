@@ -1,8 +1,40 @@
 """The shape every cost term shares (Section 5, eq. 6): costs per output frame, and the rest."""
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
-__all__ = ["Term"]
+__all__ = ["Term", "TermReport"]
+
+
+@dataclass
+class TermReport:
+    """One term's row of the cost breakdown (:meth:`CostModel.breakdown <core.costs.model.CostModel.breakdown>`).
+
+    Attributes
+    ----------
+    cost : float
+        The term's cost for the current sequences.
+    terms : dict
+        Its parts, by name (for a path: angle, distance, remaining).
+    measures : dict
+        Figures a person can check the constraint by (mean distance, ...).
+    unmet : bool
+        Whether the constraint's rule (see :mod:`core.costs.model`) marks it unmet.
+    reason : str
+        Why, in words that name where and what would help; empty when met.
+    """
+
+    cost: float
+    terms: dict
+    measures: dict = field(default_factory=dict)
+    unmet: bool = False
+    reason: str = ""
+
+    def as_dict(self):
+        """The row as the solution file holds it."""
+        return {"cost": self.cost, "terms": self.terms, "measures": self.measures, "unmet": self.unmet,
+                "reason": self.reason}
 
 
 class Term:

@@ -82,7 +82,7 @@ def _walk_paths(model, sequences, width, cancel, progress, deadline=None, unmet_
     walked = False
     for a in range(model.n_actors):
         t = path_term(model, a)
-        if t is None or (unmet_only and not t.report(model.world)["unmet"]):
+        if t is None or (unmet_only and not t.report(model.world).unmet):
             continue
         try:
             # The bar holds still (a run's progress never goes back); the message counts.
