@@ -307,9 +307,11 @@ def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0, moving
     return model
 
 
-#: levels tried for a grey rim's edge (background scaling), and the highest one taken
+#: levels tried for a grey rim's edge (background scaling), and the highest one taken. At 0.85 the
+#: shared mouse's sprites took in its contact shadow and wall reflection (96% of its dark area, but
+#: Figure 7c on it left both mice short of their targets); at 0.8 they cover 89% and 7c is met.
 _RIM_STEP = 0.025
-_RIM_TOP = 0.85
+_RIM_TOP = 0.8
 #: a level that adds less than this fraction of the subject's core area ends the rim
 _RIM_GAP = 0.004
 #: soft edge of a grown rim, in background scaling
