@@ -38,15 +38,8 @@ def green_library(green_clip, tmp_path_factory):
 
 
 def _decoded(path):
-    import cv2
-    cap = cv2.VideoCapture(str(path))
-    frames = []
-    while True:
-        ok, f = cap.read()
-        if not ok:
-            break
-        frames.append(f)
-    return frames
+    from core.extraction.footage import open_footage
+    return [f for _, f in open_footage(str(path)).frames()]
 
 
 def _iou(a, b):

@@ -104,15 +104,8 @@ def footage(name):
 
 
 def read_frames(path):
-    cap = cv2.VideoCapture(path)
-    frames = []
-    while True:
-        ok, f = cap.read()
-        if not ok:
-            break
-        frames.append(f)
-    cap.release()
-    return frames
+    from core.extraction.footage import open_footage
+    return [f for _, f in open_footage(str(path)).frames()]
 
 
 def mouse_ratios(model, frames, count=100, pad=20, darker=40.0):

@@ -11,6 +11,7 @@ import numpy.testing as npt
 import pytest
 
 from core.extraction.camera import Camera
+from core.extraction.footage import open_footage
 from core.errors import Cancelled, VideoSpritesError
 from core.synth.clip import SynthScene, load_truth, render_frames, synthesize, truth_arrays
 from core.synth.creature import gait_parameters
@@ -38,14 +39,7 @@ def cli_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("synth_cli")
     res = _cli(["--frames", "300", "--masks", "--quiet", "-o", "x.mp4"], cwd=tmp)
     assert res.returncode == 0, res.stderr
-    cap = cv2.VideoCapture(str(tmp / "x.mp4"))
-    frames = []
-    while True:
-        ok, f = cap.read()
-        if not ok:
-            break
-        frames.append(f)
-    cap.release()
+    frames = [f for _, f in open_footage(str(tmp / "x.mp4")).frames()]
     return {"dir": tmp, "stdout": res.stdout, "video": np.array(frames),
             "truth": load_truth(tmp / "x.json"), "masks": np.load(tmp / "x.masks.npy"),
             "shadow": np.load(tmp / "x.shadow.npy")}
