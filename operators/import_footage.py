@@ -14,12 +14,18 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 
 from ..core.errors import VideoSpritesError
 from ..core.extraction.extract import ExtractOptions, extract, library_paths
+from ..core.extraction.options import CLI_CLEAN_PLATE
 from ..core.io.atomic import probe_writable
 from ..scene.libraries import add_library
 from ._job import BackgroundJob, job_idle
 
 VIDEO_EXTENSIONS = ("mp4", "mov", "avi", "mkv", "webm", "m4v", "mpg", "mpeg")
 IMAGE_EXTENSIONS = ("png", "jpg", "jpeg", "tif", "tiff", "bmp", "exr", "webp")
+
+
+def blender_words(text):
+    """Core's summary lines with the command line's remedies in the Import Footage options' words."""
+    return text.replace(CLI_CLEAN_PLATE, "Clean Plate or Clean Plate Frame in Import Footage's options")
 
 
 def default_library_dir(footage):
@@ -125,6 +131,12 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
                           description="Track this many subjects, each into its own library")
     min_motion: FloatProperty(name="Min Motion", default=0.0, min=0.0, unit="VELOCITY",
                               description="Drop frames whose subject moves slower than this")
+    clean_plate: StringProperty(name="Clean Plate", subtype="FILE_PATH",
+                                description="An image of the empty scene, used as the background instead of the "
+                                            "median of the frames (for a subject that sits still); empty: none")
+    clean_plate_frame: IntProperty(name="Clean Plate Frame", default=-1, min=-1,
+                                   description="A frame of the clip that shows the empty scene, used as the "
+                                               "background (-1: none)")
     library_dir: StringProperty(name="Library Folder", subtype="DIR_PATH",
                                 description="Where the library goes (default: video_sprites beside the .blend)")
     overwrite: BoolProperty(name="Overwrite", description="Replace an existing library of the same name")
@@ -137,7 +149,8 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
         layout = self.layout
         layout.use_property_split = True
         for name in ("image_sequence", "key", "mirror", "turns", "camera_file", "camera_model", "scale", "known_length",
-                     "between", "subject_height", "register", "subjects", "min_motion", "library_dir",
+                     "between", "subject_height", "register", "subjects", "min_motion", "clean_plate",
+                     "clean_plate_frame", "library_dir",
                      "overwrite"):
             layout.prop(self, name)
 
@@ -171,6 +184,10 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
         stem = os.path.splitext(os.path.basename(os.path.normpath(footage)))[0]
         dest = os.path.join(folder, stem + ".sprites")
         camera = bpy.path.abspath(self.camera_file) if self.camera_file else None
+        if self.clean_plate and self.clean_plate_frame >= 0:
+            raise VideoSpritesError("Import Footage: give a Clean Plate image or a Clean Plate Frame, not both")
+        clean_plate = (bpy.path.abspath(self.clean_plate) if self.clean_plate
+                       else int(self.clean_plate_frame) if self.clean_plate_frame >= 0 else None)
         uncalibrated = camera is None
         options = ExtractOptions(key=self.key, mirror=self.mirror, turns=int(self.turns), subjects=self.subjects,
                                  min_motion=self.min_motion, register=self.register,
@@ -179,7 +196,8 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
                                  known_length=self.known_length if uncalibrated and self.known_length > 0 else None,
                                  between=tuple(self.between) if uncalibrated and self.known_length > 0 else None,
                                  subject_height=(self.subject_height if uncalibrated and self.subject_height > 0
-                                                 else None))
+                                                 else None),
+                                 clean_plate=clean_plate)
         options.validate()
         overwrite = self.overwrite
         to_make = check_library_folder(folder)
@@ -213,7 +231,9 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
             add_library(scene, path, count=count)
         # add_library makes the row it wrote active, also a row listed before; the first subject's it is.
         add_library(scene, result.libraries[0], count=counts[0])
-        self.report({"INFO"}, "; ".join(result.summary()))
+        self.report({"INFO"}, "; ".join(blender_words(line) for line in result.summary()))
+        for note in result.notes:
+            self.report({"WARNING"}, blender_words(note))
         return {"FINISHED"}
 
 

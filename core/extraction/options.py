@@ -242,6 +242,11 @@ class ExtractResult:
 STILL_MISSING = 0.5
 
 
+#: how the command line asks for a clean plate, as the still-subject note words it (other front ends
+#: put their own words in its place)
+CLI_CLEAN_PLATE = "--clean-plate IMAGE_OR_FRAME"
+
+
 def still_subject(kind, moving, clean_plate, dropped, frames):
     """What to tell when most frames dropped as missing against a temporal median, or None.
 
@@ -276,5 +281,5 @@ def still_subject(kind, moving, clean_plate, dropped, frames):
     note = (f"{missing} of {frames} frames dropped as missing: the subject seems to sit still for most of the "
             "clip, so the background (the median of the sampled frames) holds it and it keys as background; "
             "give a clean plate (an image of the empty scene, or the number of a frame where the subject is "
-            "away: --clean-plate IMAGE_OR_FRAME)")
+            f"away: {CLI_CLEAN_PLATE})")
     return {"missing": int(missing), "frames": int(frames), "note": note}

@@ -130,3 +130,33 @@ def test_import_footage_bad_known_length_writes_nothing(addon, clip, tmp_path):
                                              between=(0.0, 0.0, 900.0, 0.0))
     assert not libdir.exists()
     assert len(bpy.context.scene.video_sprites.libraries) == 0
+
+
+@pytest.mark.slow
+def test_import_footage_with_a_clean_plate_keeps_a_still_subject(addon, tmp_path):
+    # a grey mouse that walks for 20 of 150 frames, then sits still (tests/core/test_clean_plate.py)
+    from test_clean_plate import FRAMES, write_still_clip
+
+    shots, plate = write_still_clip(str(tmp_path))
+    libdir = tmp_path / "libs"
+    frame = os.path.join(shots, sorted(os.listdir(shots))[0])
+    assert bpy.ops.video_sprites.import_footage(filepath=frame, image_sequence=True, library_dir=str(libdir),
+                                                mirror=False, clean_plate=plate) == {"FINISHED"}
+    item = bpy.context.scene.video_sprites.libraries[0]
+    library = importlib.import_module(addon.__name__ + ".core.io.library").load_library(item.path)
+    assert len(library) >= 0.95 * FRAMES
+    assert library.manifest["params"]["clean_plate"] == os.path.abspath(plate)
+    # both at once is refused before anything is written
+    with pytest.raises(RuntimeError, match="not both"):
+        bpy.ops.video_sprites.import_footage(filepath=frame, image_sequence=True, library_dir=str(tmp_path / "b"),
+                                             clean_plate=plate, clean_plate_frame=3)
+    assert not (tmp_path / "b").exists()
+
+
+def test_summary_notes_name_the_blender_option(addon):
+    words = importlib.import_module(addon.__name__ + ".operators.import_footage").blender_words
+    options = importlib.import_module(addon.__name__ + ".core.extraction.options")
+    note = options.still_subject("difference", False, None, [{"missing": 140}], 150)["note"]
+    assert options.CLI_CLEAN_PLATE in note
+    said = words(note)
+    assert "Clean Plate" in said and "--clean-plate" not in said
