@@ -309,7 +309,8 @@ def fit_key(samples, kind, key_colour=None, shadow_min=0.5, softness=1.0, moving
 
 #: levels tried for a grey rim's edge (background scaling), and the highest one taken. At 0.85 the
 #: shared mouse's sprites took in its contact shadow and wall reflection (96% of its dark area, but
-#: Figure 7c on it left both mice short of their targets); at 0.8 they cover 89% and 7c is met.
+#: Figure 7c on it left both mice short of their targets); at 0.8 they cover 92% and 7c is met (89%
+#: while the soft edge lay wholly below the level, so pixels just darker than it were half transparent).
 _RIM_STEP = 0.025
 _RIM_TOP = 0.8
 #: a level that adds less than this fraction of the subject's core area ends the rim
@@ -584,8 +585,10 @@ def apply_key(model, frame, roi=None, background=None, alpha_only=False):
     if model.rim_below > 0:
         # a grey subject's rim: darker than any shadow beside it, joined to its core
         s = fb / bb
-        rim = _grown(_core(alpha), s, model.rim_below, _darker(model, bb), model.rim_width)
-        alpha = np.where(rim, np.maximum(alpha, _ramp(model.rim_below - s, 0.0, _RIM_SOFT)), alpha)
+        # the soft edge straddles the level (half opaque at it), so the rim is whole up to the level
+        edge = model.rim_below + 0.5 * _RIM_SOFT
+        rim = _grown(_core(alpha), s, edge, _darker(model, bb), model.rim_width)
+        alpha = np.where(rim, np.maximum(alpha, _ramp(edge - s, 0.0, _RIM_SOFT)), alpha)
     if alpha_only:
         return alpha.astype(np.float32), None, None
     lum_b = np.sqrt(bb / 3.0)

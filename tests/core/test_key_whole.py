@@ -171,5 +171,5 @@ def sprite_ratios(path, folder, frames_used=300, count=100):
 def test_mouse_sprites_cover_its_dark_area(tmp_path):
     ratios = sprite_ratios(footage("openfield_mouse.mp4"), tmp_path)
     assert len(ratios) >= 90
-    # 0.89 measured (0.60 before the rim was grown); the issue asks 0.90: see _RIM_TOP in core.extraction.keying
-    assert np.median(ratios) >= 0.85, f"sprites cover {np.median(ratios):.2f} of the mouse's dark area"
+    # 0.92 measured (0.60 before the rim was grown, 0.89 with its soft edge below the level)
+    assert np.median(ratios) >= 0.9, f"sprites cover {np.median(ratios):.2f} of the mouse's dark area"
