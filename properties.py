@@ -7,6 +7,9 @@ and takes part in undo:
   solve settings, and the last solve's cost breakdown for the panel.
 - ``Object.video_sprites_actor`` (:class:`VSPRITES_PG_actor`): an actor's
   settings and its list of constraints (:class:`VSPRITES_PG_constraint`).
+- ``Object.video_sprites_marker`` (:class:`VSPRITES_PG_marker`): a calibration
+  marker's floor coordinates (the empties of the *Calibration Markers*
+  collection, :mod:`scene.calibration`).
 
 Transient state lives on the WindowManager and is not saved:
 
@@ -183,6 +186,15 @@ class VSPRITES_PG_cost(bpy.types.PropertyGroup):
     reason: StringProperty(name="Why")
 
 
+class VSPRITES_PG_marker(bpy.types.PropertyGroup):
+    """Where a calibration marker's point is on the real floor (metres, Blender's world X and Y)."""
+
+    floor_x: FloatProperty(name="Floor X", default=0.0, unit="LENGTH",
+                           description="The marked point's X on the real floor, metres")
+    floor_y: FloatProperty(name="Floor Y", default=0.0, unit="LENGTH",
+                           description="The marked point's Y on the real floor, metres")
+
+
 class VSPRITES_PG_scene(bpy.types.PropertyGroup):
     libraries: CollectionProperty(type=VSPRITES_PG_library)
     active_library: IntProperty(name="Active Library", default=0, min=0)
@@ -193,13 +205,15 @@ class VSPRITES_PG_scene(bpy.types.PropertyGroup):
     patience: IntProperty(name="Patience", default=3000, min=10, soft_max=20000,
                           description="Failed tries in a row after which the solve counts as converged")
     start: EnumProperty(
-        name="Start", default="both",
+        name="Start", default="auto",
         items=[("both", "Beam and Random", "Optimize from a beam-search start and from a random walk, "
                                            "keep the better"),
                ("beam", "Beam", "Optimize from a beam-search start (suits paths)"),
                ("random", "Random", "Optimize from a random walk (suits goals such as 'be there at 4 s')"),
                ("reach", "Reach Path End", "Walk each actor's path to its end first, then optimize: for slow "
-                                           "footage whose walks stall partway along a path (takes longer)")],
+                                           "footage whose walks stall partway along a path (takes longer)"),
+               ("auto", "Auto", "With a Time Limit, Reach Path End when an actor has a path to walk; else "
+                                "Beam and Random (a solve left to converge walks unmet paths at its end)")],
         description="Where the optimization starts from")
     selected_only: BoolProperty(name="Selected Only", default=False,
                                 description="Solve the selected actors and the actors their constraints name "
@@ -223,6 +237,10 @@ class VSPRITES_PG_scene(bpy.types.PropertyGroup):
         ("EEVEE", "EEVEE", "Rasterized; no shadow catcher, sprites sorted per object"),
     ))
     render_samples: IntProperty(name="Samples", default=16, min=1, soft_max=256)
+    # calibration (scene/calibration.py): the marker list's active row, the last fit
+    active_marker: IntProperty(name="Active Marker", default=0, min=0)
+    calibration_report: StringProperty(name="Calibration",
+                                       description="How the last calibration reprojects its markers")
     render_output: StringProperty(name="Output", default="//render", subtype="DIR_PATH", options=_RELATIVE_PATH,
                                   description="Folder of the rendered frames, the movie and the contact sheet")
 
@@ -274,13 +292,15 @@ class VSPRITES_PG_browser(bpy.types.PropertyGroup):
     tags_here: StringProperty(name="Tags", description="Tags of the sprite on show")
 
 
-classes = (VSPRITES_PG_library, VSPRITES_PG_constraint, VSPRITES_PG_actor, VSPRITES_PG_cost, VSPRITES_PG_scene,
+classes = (VSPRITES_PG_library, VSPRITES_PG_constraint, VSPRITES_PG_actor, VSPRITES_PG_cost, VSPRITES_PG_marker,
+           VSPRITES_PG_scene,
            VSPRITES_PG_job, VSPRITES_PG_transitions, VSPRITES_PG_browser)
 
 #: (type, attribute, PropertyGroup) pointers added after the classes register
 POINTERS = (
     (bpy.types.Scene, "video_sprites", VSPRITES_PG_scene),
     (bpy.types.Object, "video_sprites_actor", VSPRITES_PG_actor),
+    (bpy.types.Object, "video_sprites_marker", VSPRITES_PG_marker),
     (bpy.types.WindowManager, "video_sprites_job", VSPRITES_PG_job),
     (bpy.types.WindowManager, "video_sprites_transitions", VSPRITES_PG_transitions),
     (bpy.types.WindowManager, "video_sprites_browser", VSPRITES_PG_browser),

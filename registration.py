@@ -15,6 +15,7 @@ from . import cli, properties
 from .operators import (add_actor, constraints, export_spec, find_transitions, import_footage, label_transitions,
                         libraries, load_solution, solve, tag_sprites)
 from .operators import bake as bake_ops
+from .operators import calibrate, calibration_markers
 from .operators import camera as camera_ops
 from .operators import plate as plate_ops
 from .operators import render as render_ops
@@ -24,7 +25,8 @@ from .scene import preview
 
 #: every module that contributes classes, in registration order
 MODULES = (import_footage, libraries, find_transitions, label_transitions, tag_sprites, add_actor, constraints,
-           solve, export_spec, load_solution, bake_ops, plate_ops, camera_ops, render_ops,
+           solve, export_spec, load_solution, bake_ops, plate_ops, camera_ops, calibration_markers, calibrate,
+           render_ops,
            main_panel, transitions_panel, actor_panel, solve_panel, render_panel)
 
 CLASSES = tuple(properties.classes) + tuple(cls for mod in MODULES for cls in mod.classes)

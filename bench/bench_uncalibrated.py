@@ -56,7 +56,7 @@ def _err_mm(lib, truth):
 
 def _run(src, dest, **opts):
     t0 = time.perf_counter()
-    res = extract(src, dest, options=ExtractOptions(**opts))
+    res = extract(src, dest, options=ExtractOptions(**{"turns": 1, **opts}))  # one sprite per frame, as before
     return res, load_library(res.libraries[0]), time.perf_counter() - t0
 
 

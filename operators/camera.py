@@ -18,7 +18,7 @@ from ._report import reports_errors
 
 
 class VIDEO_SPRITES_OT_camera_from_file(bpy.types.Operator, ImportHelper):
-    """A camera that sees the ground as the footage did (CAMERA.json, or the library's own): calibrated, top-down or side view"""
+    """A camera that sees the ground as the footage did (CAMERA.json, or the library's own): calibrated, top-down, side or oblique view"""
 
     bl_idname = "video_sprites.camera_from_file"
     bl_label = "Camera from File"

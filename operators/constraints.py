@@ -1,6 +1,8 @@
 """Constraint rows of the active actor: add, remove, reorder, a new path curve, and
 selecting what a row (or a cost row of the last solve) was authored with."""
 
+import math
+
 import bpy
 from bpy.props import EnumProperty, FloatProperty, StringProperty
 
@@ -124,7 +126,11 @@ class VIDEO_SPRITES_OT_add_path(bpy.types.Operator):
             active = constraint_rows.add_constraint(obj, "PATH")
         active.curve = curve
         active.name = curve.name
-        self.report({"INFO"}, f"{obj.name!r} now walks {curve.name!r}; edit the curve to change the path")
+        length = 2.0 * math.pi * self.size if self.shape == "CIRCLE" else self.size
+        longer = constraint_rows.fit_length_to_path(obj, length)
+        more = (f"; Max Length raised to {longer[0]} frames, the time its footage takes over {length:.2f} m at "
+                f"its usual {longer[1]:.2g} m/s" if longer else "")
+        self.report({"INFO"}, f"{obj.name!r} now walks {curve.name!r}{more}; edit the curve to change the path")
         return {"FINISHED"}
 
 

@@ -14,7 +14,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProp
 
 from ..core.errors import VideoSpritesError
 from ..core.extraction.extract import ExtractOptions, extract, library_paths
-from ..core.extraction.options import CLI_CLEAN_PLATE
+from ..core.extraction.options import CLI_CALIBRATE, CLI_CLEAN_PLATE, CLI_NO_TURNS, CLI_SCALE, CLI_TOPDOWN
 from ..core.io.atomic import probe_writable
 from ..scene.libraries import add_library
 from ._job import BackgroundJob, job_idle
@@ -23,9 +23,22 @@ VIDEO_EXTENSIONS = ("mp4", "mov", "avi", "mkv", "webm", "m4v", "mpg", "mpeg")
 IMAGE_EXTENSIONS = ("png", "jpg", "jpeg", "tif", "tiff", "bmp", "exr", "webp")
 
 
+#: core's command-line remedies (core/extraction/options.py) and what Blender calls them
+BLENDER_WORDS = (
+    (CLI_CLEAN_PLATE, "Clean Plate or Clean Plate Frame in Import Footage's options"),
+    (CLI_CALIBRATE, "calibrate the camera (Calibrate From Markers or Calibrate From Camera, in the Video Sprites "
+                    "sidebar's Calibration box), which extracts the library again with it"),
+    (CLI_NO_TURNS, "set Turns to Auto or None"),
+    (CLI_TOPDOWN, "set Camera Model to Top-Down"),
+    (CLI_SCALE, "Known Length and Between or Subject Height (or a calibrated Camera)"),
+)
+
+
 def blender_words(text):
-    """Core's summary lines with the command line's remedies in the Import Footage options' words."""
-    return text.replace(CLI_CLEAN_PLATE, "Clean Plate or Clean Plate Frame in Import Footage's options")
+    """Core's summary lines and messages with the command line's remedies in the Import Footage options' words."""
+    for cli, words in BLENDER_WORDS:
+        text = text.replace(cli, words)
+    return text
 
 
 def default_library_dir(footage):
@@ -76,6 +89,13 @@ def _remove_made(made):
             break
 
 
+def _in_blender_words(err):
+    """``err`` with its command-line remedies in Blender's words (the same fields)."""
+    out = type(err)(blender_words(str(err)))
+    out.__dict__.update(err.__dict__)
+    return out
+
+
 class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
     """Key a clip of a subject moving on a floor into a sprite library"""
 
@@ -97,7 +117,9 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
     ))
     mirror: BoolProperty(name="Mirror", default=True,
                          description="Add a mirrored copy of every sprite (doubles the data)")
-    turns: EnumProperty(name="Turns", default="1", items=(
+    turns: EnumProperty(name="Turns", default="auto", items=(
+        ("auto", "Auto", "Quarter turns where the footage is seen from above (top-down), none where the subject "
+                         "stands upright (side, oblique or calibrated views)"),
         ("1", "None", "Sprites as recorded"),
         ("2", "Half Turn", "Seen from above: add every sprite turned by 180 degrees, with its motion"),
         ("4", "Quarter Turns", "Seen from above: add every sprite turned by 90, 180 and 270 degrees, with its "
@@ -107,10 +129,13 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
                                 description="Ground-calibrated CAMERA.json; empty means an uncalibrated view "
                                             "(Camera Model)")
     camera_model: EnumProperty(name="Camera Model", default="auto", items=(
-        ("auto", "Auto", "Without a camera file: tell a level side view from a view from above by the footage"),
+        ("auto", "Auto", "Without a camera file: tell a level side view, an oblique view (an elevated, tilted "
+                         "camera) and a view from above apart by the footage"),
         ("topdown", "Top-Down", "Seen from straight above: the ground position is the centroid"),
         ("side", "Side View", "A level camera from the side: ground from the lowest point, motion across "
                               "the picture only"),
+        ("oblique", "Oblique", "An elevated, tilted camera without calibration: positions in the picture, sizes "
+                               "and speeds unknown (calibrate for true ones)"),
     ))
     scale: FloatProperty(name="Scale", default=0.0, min=0.0, soft_max=0.1, precision=4, unit="LENGTH",
                          description="Metres per pixel without a camera file (0: from Known Length or "
@@ -137,6 +162,11 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
     clean_plate_frame: IntProperty(name="Clean Plate Frame", default=-1, min=-1,
                                    description="A frame of the clip that shows the empty scene, used as the "
                                                "background (-1: none)")
+    start: IntProperty(name="Start", default=0, min=0,
+                       description="First frame of the footage to use (0: its first; frames count from 0, as the "
+                                   "summary counts them)")
+    stop: IntProperty(name="Stop", default=0, min=0,
+                      description="Use the frames before this one (0: to the end of the footage)")
     library_dir: StringProperty(name="Library Folder", subtype="DIR_PATH",
                                 description="Where the library goes (default: video_sprites beside the .blend)")
     overwrite: BoolProperty(name="Overwrite", description="Replace an existing library of the same name")
@@ -150,7 +180,7 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
         layout.use_property_split = True
         for name in ("image_sequence", "key", "mirror", "turns", "camera_file", "camera_model", "scale", "known_length",
                      "between", "subject_height", "register", "subjects", "min_motion", "clean_plate",
-                     "clean_plate_frame", "library_dir",
+                     "clean_plate_frame", "start", "stop", "library_dir",
                      "overwrite"):
             layout.prop(self, name)
 
@@ -189,7 +219,8 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
         clean_plate = (bpy.path.abspath(self.clean_plate) if self.clean_plate
                        else int(self.clean_plate_frame) if self.clean_plate_frame >= 0 else None)
         uncalibrated = camera is None
-        options = ExtractOptions(key=self.key, mirror=self.mirror, turns=int(self.turns), subjects=self.subjects,
+        turns = "auto" if self.turns == "auto" else int(self.turns)
+        options = ExtractOptions(key=self.key, mirror=self.mirror, turns=turns, subjects=self.subjects,
                                  min_motion=self.min_motion, register=self.register,
                                  camera_model=self.camera_model if uncalibrated else "auto",
                                  scale=self.scale if uncalibrated and self.scale > 0 else None,
@@ -197,8 +228,12 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
                                  between=tuple(self.between) if uncalibrated and self.known_length > 0 else None,
                                  subject_height=(self.subject_height if uncalibrated and self.subject_height > 0
                                                  else None),
-                                 clean_plate=clean_plate)
-        options.validate()
+                                 clean_plate=clean_plate, start=self.start,
+                                 stop=self.stop if self.stop > 0 else None)
+        try:
+            options.validate()
+        except VideoSpritesError as err:
+            raise _in_blender_words(err) from None
         overwrite = self.overwrite
         to_make = check_library_folder(folder)
         for path in library_paths(dest, self.subjects):
@@ -214,6 +249,9 @@ class VIDEO_SPRITES_OT_import_footage(BackgroundJob, bpy.types.Operator):
                         made.append(path)
                 return extract(footage, dest, camera=camera, options=options, overwrite=overwrite,
                                progress=progress, cancel=cancel)
+            except VideoSpritesError as err:
+                _remove_made(made)
+                raise _in_blender_words(err) from None
             except OSError as err:
                 _remove_made(made)
                 raise VideoSpritesError(f"cannot write the library in {folder}: {err.strerror or err}",

@@ -6,7 +6,9 @@ Improvements come back a few times a second and are keyed onto the actors at
 once, so they walk their current best tracks while the solve goes on. Esc
 stops and keeps the best so far. The finished solve is one undo step and is
 stored in the .blend (text, keys, cost rows, convergence picture), so
-reopening the file shows it.
+reopening the file shows it. A solve refused before any result (an
+impossible length, a library without transitions, ...) leaves the last
+solve's keys and rows, marked as that solve's (:func:`scene.solve.mark_refused`).
 """
 
 import bpy
@@ -54,6 +56,7 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
             plan = solve.plan_solve(scene, context.evaluated_depsgraph_get(), selected_only=settings.selected_only)
         except VideoSpritesError as err:
             point_at_error(context, err)
+            solve.mark_refused(scene, err)
             raise
         for warning in plan.warnings:
             self.report({"WARNING"}, warning)
@@ -77,6 +80,8 @@ class VIDEO_SPRITES_OT_solve(BackgroundJob, bpy.types.Operator):
         live = getattr(self, "_live", None)
         if live is not None:
             live.undo(context.scene)
+        if message != "cancelled":  # a cancel keeps the last solve as it was; an error refused this one
+            solve.mark_refused(context.scene, message)
 
     def finish(self, context, solution):
         self._live.finish(context.scene, solution)

@@ -19,6 +19,15 @@ ACTIONS = (
     ("video_sprites.label_transitions", "Label Transitions", "CHECKMARK"),
 )
 
+#: (operator idname, button text, icon): calibrating the active library's camera (scene/calibration.py)
+CALIBRATE_ACTIONS = (
+    ("video_sprites.calibrate_from_markers", "Calibrate From Markers", "TRACKER"),
+    ("video_sprites.calibrate_from_camera", "Calibrate From Camera", "CAMERA_DATA"),
+)
+
+#: the calibration markers' collection (scene.calibration.MARKER_COLLECTION; panels import no scene code)
+MARKER_COLLECTION = "Calibration Markers"
+
 #: buttons beside the Libraries list: add a folder, remove the row, relink it
 LIST_ACTIONS = (
     ("video_sprites.add_library", "ADD"),
@@ -44,6 +53,18 @@ class VSPRITES_UL_libraries(bpy.types.UIList):
         # A label, not an editable name: actors refer to their library by this name.
         row.label(text=item.name, icon="RENDERLAYERS")
         row.label(text=str(item.count))
+
+
+class VSPRITES_UL_markers(bpy.types.UIList):
+    """One row per calibration marker: its name and its floor coordinates (editable)."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        row.prop(item, "name", text="", emboss=False, icon="EMPTY_DATA")
+        marker = getattr(item, "video_sprites_marker", None)
+        if marker is not None:
+            row.prop(marker, "floor_x", text="X")
+            row.prop(marker, "floor_y", text="Y")
 
 
 class VSPRITES_PT_main(bpy.types.Panel):
@@ -83,6 +104,8 @@ class VSPRITES_PT_main(bpy.types.Panel):
             if operator_registered(idname):
                 actions.operator(idname, text=text, icon=icon)
 
+        draw_calibration(layout, settings, job)
+
         if job.running:
             box = layout.box()
             if _HAS_PROGRESS:
@@ -94,4 +117,30 @@ class VSPRITES_PT_main(bpy.types.Panel):
             box.label(text="Esc cancels", icon="CANCEL")
 
 
-classes = (VSPRITES_UL_libraries, VSPRITES_PT_main)
+def draw_calibration(layout, settings, job):
+    """Markers with their floor coordinates, the two calibration routes and the last fit."""
+    if not operator_registered(CALIBRATE_ACTIONS[0][0]):
+        return
+    box = layout.box()
+    box.label(text="Calibration", icon="CAMERA_DATA")
+    coll = bpy.data.collections.get(MARKER_COLLECTION)
+    if coll is not None and coll.objects:
+        row = box.row()
+        row.template_list("VSPRITES_UL_markers", "", coll, "objects", settings, "active_marker", rows=4)
+        side = row.column(align=True)
+        side.operator("video_sprites.add_calibration_marker", text="", icon="ADD")
+        side.operator("video_sprites.remove_calibration_marker", text="", icon="REMOVE")
+    else:
+        box.label(text="Mark four or more floor points on the plate", icon="INFO")
+    row = box.row(align=True)
+    row.operator("video_sprites.add_calibration_marker", text="Add Marker", icon="EMPTY_DATA")
+    row.operator("video_sprites.add_calibration_rectangle", text="Add Rectangle", icon="MESH_PLANE")
+    col = box.column(align=True)
+    col.enabled = not job.running
+    for idname, text, icon in CALIBRATE_ACTIONS:
+        col.operator(idname, text=text, icon=icon)
+    if settings.calibration_report:
+        box.label(text=settings.calibration_report, icon="CHECKMARK")
+
+
+classes = (VSPRITES_UL_libraries, VSPRITES_UL_markers, VSPRITES_PT_main)

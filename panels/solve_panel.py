@@ -8,17 +8,47 @@ import textwrap
 
 import bpy
 
+from ..scene.solve import REFUSED
+
 
 def _wrap(text, width=48):
     """A long message as panel-sized lines (labels do not wrap)."""
     return textwrap.wrap(text, width) or [""]
 
 
+def costs_heading(settings):
+    """The lines above the cost rows: the total, and whether the rows are an earlier solve's.
+
+    After a refused solve (``solve_stopped`` starts with
+    :data:`scene.solve.REFUSED`) the rows are the last solve's, not the
+    scene's as it is now: the heading says so and names why this one was refused.
+
+    Returns
+    -------
+    list of (str, str)
+        ``(text, icon)`` per line.
+    """
+    unmet = sum(1 for c in settings.costs if c.unmet)
+    if settings.solve_stopped.startswith(REFUSED):
+        why = settings.solve_stopped[len(REFUSED):]
+        lines = [(f"From the last solve (total {settings.total_cost:.5g}),", "TIME")]
+        lines += [(line, "BLANK1") for line in _wrap(f"before this Solve was refused: {why}")]
+        return lines
+    head = f"Total cost {settings.total_cost:.5g}"
+    if settings.solve_stopped == "cancelled":
+        head += " (stopped early)"
+    lines = [(head, "ERROR" if unmet else "CHECKMARK")]
+    if unmet:
+        lines.append((f"{unmet} unmet: select a row to see why", "NONE"))
+    return lines
+
+
 class VSPRITES_UL_costs(bpy.types.UIList):
-    """One row per cost term: met or not, what it is, its cost."""
+    """One row per cost term: met or not, what it is, its cost (greyed when from before a refused solve)."""
 
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
         row = layout.row(align=True)
+        row.active = not data.solve_stopped.startswith(REFUSED)
         row.label(text=item.name, icon="ERROR" if item.unmet else "CHECKMARK")
         row.label(text=f"{item.cost:.4g}")
 
@@ -61,20 +91,17 @@ class VSPRITES_PT_solve(bpy.types.Panel):
         if settings.total_cost < 0 or not settings.costs:
             return
         box = layout.box()
-        unmet = sum(1 for c in settings.costs if c.unmet)
-        head = f"Total cost {settings.total_cost:.5g}"
-        if settings.solve_stopped == "cancelled":
-            head += " (stopped early)"
-        box.label(text=head, icon="ERROR" if unmet else "CHECKMARK")
-        if unmet:
-            box.label(text=f"{unmet} unmet: select a row to see why")
+        for text, icon in costs_heading(settings):
+            box.label(text=text, icon=icon)
         box.template_list("VSPRITES_UL_costs", "", settings, "costs", settings, "active_cost", rows=4)
         if 0 <= settings.active_cost < len(settings.costs):
             c = settings.costs[settings.active_cost]
             col = box.column(align=True)
             col.label(text=f"{c.kind} of {c.actors}")
             if c.unmet and c.reason:
-                col.label(text=c.reason, icon="INFO")
+                # The reason names the lever that helps; labels do not wrap.
+                for i, line in enumerate(_wrap(c.reason)):
+                    col.label(text=line, icon="INFO" if i == 0 else "BLANK1")
             op = col.operator("video_sprites.select_constraint", text="Select in Scene", icon="RESTRICT_SELECT_OFF")
             op.uid = c.uid
             op.actor = c.actors.split(", ")[0] if c.actors else ""

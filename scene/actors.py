@@ -16,6 +16,11 @@ it stands follows the library's camera model (the manifest's ``camera``):
   point is the raster's centre (``ground_row = height / 2``), the subject's
   centroid. The quad floats :data:`FLAT_LIFT` above its origin, so the
   ground's shadow catcher (z = 0) does not cut through it.
+* oblique footage without calibration (``oblique``): flat too, the same way;
+  its ground is the picture of the floor and its sprite stands up the
+  picture from the feet (``ground_row`` of the upright raster), so under the
+  Footage Camera (straight down over that picture) it shows where and as
+  the footage did. Its sizes are the picture's, not the world's.
 
 Its material is unshaded: Emission from the preview image's colour, mixed with
 a Transparent BSDF by the image's alpha (straight alpha, as the library stores
@@ -101,7 +106,9 @@ def _raster_size(library):
 def library_lies_flat(library):
     """True when ``library`` (a core Library) was filmed from above: its actors lie on the ground."""
     camera = library.camera
-    return isinstance(camera, dict) and camera.get("model") == "topdown"
+    # an uncalibrated oblique library's ground is the picture's floor: its actors lie in that map, the
+    # picture's up along +y, under the footage camera straight down (scene/camera.py)
+    return isinstance(camera, dict) and camera.get("model") in ("topdown", "oblique")
 
 
 def lies_flat(obj):

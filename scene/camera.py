@@ -33,6 +33,16 @@ horizontal), at :data:`TOPDOWN_HEIGHT` (or more, for a wide map) over the
 ground point of the picture's centre: corner-based ``(W / 2, H / 2)``, which
 is OpenCV's ``(W / 2 - 0.5, H / 2 - 0.5)``.
 
+Oblique, uncalibrated (``oblique``)
+-----------------------------------
+
+Core: the picture of the floor at one scale, as for top-down (the feet's
+pixel is the ground point), heights up the picture: world ``(x, y, z)`` maps
+to ``((x / m) + u0, v0 - (y + z) / m)``. Blender: the top-down camera over
+that map, and actors that lie flat in it with the picture's up along +y (see
+:mod:`scene.actors`), so plate and actors line up in the Footage Camera; true
+sizes need a calibrated camera.
+
 Side view (``side``)
 --------------------
 
@@ -59,8 +69,8 @@ from ..core.errors import VideoSpritesError
 from ..core.extraction.camera import Camera, load_camera
 from . import actors
 
-__all__ = ["camera_from_file", "camera_matrix_world", "camera_summary", "SENSOR_WIDTH", "TOPDOWN_HEIGHT",
-           "SIDE_DISTANCE"]
+__all__ = ["camera_from_file", "camera_matrix_world", "core_camera_from_blender", "camera_summary", "SENSOR_WIDTH",
+           "TOPDOWN_HEIGHT", "SIDE_DISTANCE"]
 
 #: sensor width (mm) given to cameras made from a calibration; only the ratio to the lens matters
 SENSOR_WIDTH = 36.0
@@ -68,6 +78,8 @@ SENSOR_WIDTH = 36.0
 TOPDOWN_HEIGHT = 10.0
 #: metres in front of the floor line of a side-view footage camera (orthographic; see above)
 SIDE_DISTANCE = 1000.0
+#: the models whose footage camera looks straight down on the ground as a map of the picture
+FLAT_MODELS = ("topdown", "oblique")
 
 
 def camera_matrix_world(camera):
@@ -102,7 +114,7 @@ def _ortho_pose(cam):
     u0, v0 = (float(c) for c in cam.origin)
     x = (w / 2.0 - 0.5 - u0) * m
     across = w * m
-    if cam.model == "topdown":
+    if cam.model in FLAT_MODELS:
         y = -(h / 2.0 - 0.5 - v0) * m  # cam.pixel_to_ground of the centre
         return (x, y, max(TOPDOWN_HEIGHT, across)), (0.0, 0.0, 0.0), across
     z = (v0 - h / 2.0 + 0.5) * m
@@ -114,7 +126,8 @@ def camera_summary(obj):
     data = obj.data
     kind = obj.get("video_sprites_model", "")
     if data.type == "ORTHO":
-        view = {"topdown": "orthographic top-down", "side": "orthographic side view"}.get(kind, "orthographic")
+        view = {"topdown": "orthographic top-down", "side": "orthographic side view",
+                "oblique": "orthographic over the picture (oblique, uncalibrated)"}.get(kind, "orthographic")
         return f"{view}, {data.ortho_scale:.3g} m across"
     return f"perspective, {data.lens:.3g} mm lens"
 
@@ -186,8 +199,8 @@ def camera_from_file(scene, camera, name="Footage Camera"):
         data.sensor_fit = "HORIZONTAL"  # Ortho Scale spans the width, whichever side is longer
         data.sensor_width = SENSOR_WIDTH
         data.ortho_scale = across
-        distance = location[2] if cam.model == "topdown" else -location[1]
-        data.clip_start = 0.01 if cam.model == "topdown" else 1.0
+        distance = location[2] if cam.model in FLAT_MODELS else -location[1]
+        data.clip_start = 0.01 if cam.model in FLAT_MODELS else 1.0
         data.clip_end = 2.0 * distance + 100.0
         obj.parent = None
         obj.rotation_mode = "XYZ"
@@ -201,3 +214,67 @@ def camera_from_file(scene, camera, name="Footage Camera"):
     for actor in actors.actor_objects(scene):
         actors.face_camera(actor, obj)
     return obj
+
+
+def core_camera_from_blender(scene, obj, image_size):
+    """The core pinhole Camera of a Blender camera matched to the footage: the inverse of :func:`camera_from_file`.
+
+    Blender's ``z = 0`` is the ground. The intrinsics come from the lens, the
+    sensor fit and size and the shift; the pose from ``matrix_world`` (its
+    scale left out). The render's aspect must be the footage's, since the
+    camera's frame is the render's.
+
+    Parameters
+    ----------
+    scene : bpy.types.Scene
+        Its render resolution and pixel aspect frame the camera.
+    obj : bpy.types.Object
+        A perspective camera.
+    image_size : (int, int)
+        The footage's width and height: the core camera's pixels.
+
+    Returns
+    -------
+    core.extraction.camera.Camera
+
+    Raises
+    ------
+    VideoSpritesError
+        Not a camera, not perspective, square pixels or the aspect not matching
+        the footage's, naming the camera and the values.
+    """
+    if obj is None or obj.type != "CAMERA":
+        raise VideoSpritesError(f"{getattr(obj, 'name', 'nothing')!r} is not a camera; select the camera you "
+                                "matched to the footage")
+    data = obj.data
+    if data.type != "PERSP":
+        kind = {"ORTHO": "orthographic", "PANO": "panoramic"}.get(data.type, data.type.lower())
+        raise VideoSpritesError(f"camera {obj.name!r} is {kind}, not perspective; a calibrated "
+                                "camera is a perspective one (set its Type to Perspective)")
+    w, h = int(image_size[0]), int(image_size[1])
+    render = scene.render
+    rx, ry = render.resolution_x, render.resolution_y
+    if abs(render.pixel_aspect_x - render.pixel_aspect_y) > 1e-6:
+        raise VideoSpritesError(f"the render's Pixel Aspect is {render.pixel_aspect_x:g}:{render.pixel_aspect_y:g}; "
+                                "set it to 1:1 (Output Properties > Format)")
+    if abs((rx / ry) / (w / h) - 1.0) > 0.005:
+        raise VideoSpritesError(f"camera {obj.name!r} frames a {rx}x{ry} render (aspect {rx / ry:.3f}), but the "
+                                f"footage is {w}x{h} (aspect {w / h:.3f}); set the Resolution to {w} x {h} "
+                                "(Output Properties > Format) and match the camera to the plate again")
+    fit = data.sensor_fit
+    horizontal = fit == "HORIZONTAL" or (fit == "AUTO" and w >= h)
+    sensor = data.sensor_height if fit == "VERTICAL" else data.sensor_width
+    across = float(w if horizontal else h)  # the picture's side the sensor (and the shift) spans
+    if not (data.lens > 0 and sensor > 0):
+        raise VideoSpritesError(f"camera {obj.name!r}: its Focal Length ({data.lens:g} mm) and sensor size "
+                                f"({sensor:g} mm) must be positive")
+    f = data.lens / sensor * across
+    # the inverse of camera_from_file's shift: Blender centres pixels at half-integers, OpenCV at integers
+    cx = w / 2.0 - data.shift_x * across - 0.5
+    cy = h / 2.0 + data.shift_y * across - 0.5
+    K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+    m = obj.matrix_world
+    rot = np.array(m.to_quaternion().to_matrix())  # the rotation alone: an object scale would skew R
+    centre = np.array(m.translation)
+    R = np.diag([1.0, -1.0, -1.0]) @ rot.T
+    return Camera((w, h), K=K, dist=np.zeros(5), R=R, t=-R @ centre)

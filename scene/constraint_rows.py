@@ -11,8 +11,15 @@ import uuid
 
 import bpy
 
+from ..core.costs.footage import run_motion
+from ..core.errors import VideoSpritesError
+from .libraries import actor_library
+
 __all__ = ["new_uid", "add_constraint", "find_constraint", "constraint_sources", "source_object", "label",
-           "make_path_curve"]
+           "make_path_curve", "fit_length_to_path", "PATH_TIME_MARGIN"]
+
+#: a new path gets this much more time than the footage's usual walk needs for it
+PATH_TIME_MARGIN = 1.3
 
 #: how a new row of each kind starts
 _DEFAULTS = {
@@ -131,3 +138,35 @@ def make_path_curve(collection, start, shape="CIRCLE", size=1.0, name="Path"):
     obj = bpy.data.objects.new(name, curve)
     collection.objects.link(obj)
     return obj
+
+
+def fit_length_to_path(obj, path_length):
+    """Raise actor ``obj``'s Max Length to the frames its footage's usual walk takes over ``path_length``.
+
+    A slow subject (a mouse walks about 8 cm/s) needs more frames for a path
+    than the scene's range may give; a new path that cannot be walked in the
+    frames allowed would leave the solve unmet from the start. The frames are
+    the path's length at the footage's usual speed
+    (:func:`core.costs.footage.run_motion`), times :data:`PATH_TIME_MARGIN`.
+
+    Returns
+    -------
+    (int, float) or None
+        The new Max Length and the usual speed (m/s) when it was raised;
+        None when the frames allowed suffice or the library cannot tell
+        (none chosen, or no natural runs that move).
+    """
+    try:
+        _, lib = actor_library(obj)
+    except VideoSpritesError:
+        return None
+    usual = run_motion(lib.successor, lib.displacement, lib.fps)["usual_speed"]
+    if not usual > 0:
+        return None
+    s = obj.video_sprites_actor
+    allowed = s.max_length or (s.frame_end - s.frame_start + 1)
+    need = int(math.ceil(PATH_TIME_MARGIN * float(path_length) / usual * lib.fps))
+    if need <= allowed:
+        return None
+    s.max_length = need
+    return need, usual

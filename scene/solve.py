@@ -18,18 +18,82 @@ over timer ticks), putting the scene back when the solve fails; ``animate``
 runs them in a row, headless.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 
+from ..core.costs.levers import LEVERS
 from ..core.errors import VideoSpritesError
 from ..core.search.solve import solution_from_result, solve_animation
 from ..core.spec.resolve import resolve_spec
 from . import actors, apply_solution, bake, libraries, preview, spec_from_scene
 
-__all__ = ["SolvePlan", "plan_solve", "run_solve", "apply_solve", "LiveView", "IMAGES_PER_TICK"]
+__all__ = ["SolvePlan", "plan_solve", "run_solve", "apply_solve", "LiveView", "IMAGES_PER_TICK", "blender_words",
+           "mark_refused", "REFUSED"]
 
 #: preview images a live update rewrites at once (about 4 ms at 128 x 128); the rest follow on the next
 #: timer ticks, so one update of a crowd of 64 stays within the viewport's 20 ms
 IMAGES_PER_TICK = 16
+
+#: core's levers (:data:`core.costs.levers.LEVERS`, the spec's words) in the panels' words
+_BLENDER_LEVERS = {
+    "turns": "import the footage again with Turns: Quarter Turns (turned copies walk every heading)",
+    "max_length": "the actor's Max Length",
+    "min_length": "the actor's Min Length",
+    "length": "the actor's frame range (Start to End)",
+    "start_sprite": "the actor's first sprite",
+    "end_sprite": "the actor's last sprite",
+    "tolerance": "the path constraint's Tolerance",
+    "window": "the path constraint's Window",
+    "transitions": "Find Transitions again with a lower Strictness (more transitions)",
+    "time_limit": "a longer Time Limit in the Solve panel (0 runs until the solution stops improving)",
+    "max_iterations": "a higher Patience in the Solve panel",
+}
+#: ``animate``'s own flag for the one lever it has
+_ANIMATE_LEVERS = dict(_BLENDER_LEVERS, time_limit="a longer --time-limit (or the scene's Time Limit; 0 runs "
+                                                   "until the solution stops improving)")
+
+#: how :attr:`solve_stopped <properties.VSPRITES_PG_scene.solve_stopped>` starts after a refused solve
+REFUSED = "refused: "
+
+
+def blender_words(text, flags=False):
+    """Core's solve messages with the spec's levers in the Solve and Sprite Actor panels' words.
+
+    Parameters
+    ----------
+    text : str
+    flags : bool
+        For ``animate``: its ``--time-limit`` flag where it has one.
+    """
+    words = _ANIMATE_LEVERS if flags else _BLENDER_LEVERS
+    for key, spec_words in LEVERS.items():
+        text = text.replace(spec_words, words.get(key, spec_words))
+    return text
+
+
+def _in_words(solution, words):
+    """``solution`` with its cost rows' reasons and its unmet lines in ``words``."""
+    costs = [dict(c, reason=words(c["reason"])) if c.get("reason") else c for c in solution.costs]
+    return dataclasses.replace(solution, costs=costs, unmet=[words(u) for u in solution.unmet])
+
+
+def _reworded(err, words):
+    """``err`` (a VideoSpritesError) with its message in ``words``, its fields kept."""
+    return type(err)(words(str(err)), path=err.path, actor=err.actor, constraint=err.constraint,
+                     constraint_id=err.constraint_id)
+
+
+def mark_refused(scene, message):
+    """Mark the stored cost rows as an earlier solve's: the last one was refused with ``message``.
+
+    The rows and the stored solution stay (the actors still show that solve's
+    keys); the Solve panel heads them "from the last solve, before ..." until
+    a solve or a loaded solution replaces them
+    (:func:`.apply_solution.store_solution` resets the mark).
+    """
+    settings = scene.video_sprites
+    if len(settings.costs) or settings.total_cost >= 0:
+        settings.solve_stopped = REFUSED + str(message)
 
 
 @dataclass(frozen=True)
@@ -103,8 +167,12 @@ def plan_solve(scene, depsgraph=None, selected_only=False, seed=None, time_limit
                      made.warnings)
 
 
-def run_solve(plan, progress=None, cancel=None, on_snapshot=None, keep_best_on_cancel=False):
+def run_solve(plan, progress=None, cancel=None, on_snapshot=None, keep_best_on_cancel=False, words=blender_words):
     """Solve ``plan``: core's optimizer, no bpy (any thread).
+
+    What the solution and a refusal say of the spec's settings (a longer
+    max_length, turned copies, ...) is put in ``words``: by default the
+    panels' (:func:`blender_words`).
 
     Parameters
     ----------
@@ -117,14 +185,24 @@ def run_solve(plan, progress=None, cancel=None, on_snapshot=None, keep_best_on_c
     keep_best_on_cancel : bool
         A cancel returns the best solution so far (``stats["stopped"] ==
         "cancelled"``) instead of raising :class:`~core.errors.Cancelled`.
+    words : callable
+        ``words(text) -> text``: core's messages in the front end's words.
 
     Returns
     -------
     core.io.solution_file.Solution
+
+    Raises
+    ------
+    VideoSpritesError
+        In ``words``, when no solution can be made (no sequence long enough, ...).
     """
-    result = solve_animation(plan.spec, plan.libraries, progress=progress, cancel=cancel, on_snapshot=on_snapshot,
-                             keep_best_on_cancel=keep_best_on_cancel)
-    return solution_from_result(result, plan.paths)
+    try:
+        result = solve_animation(plan.spec, plan.libraries, progress=progress, cancel=cancel,
+                                 on_snapshot=on_snapshot, keep_best_on_cancel=keep_best_on_cancel)
+    except VideoSpritesError as err:
+        raise _reworded(err, words) from None
+    return _in_words(solution_from_result(result, plan.paths), words)
 
 
 def _plan_objects(scene, plan):

@@ -599,7 +599,7 @@ def spec_from_scene(scene, depsgraph=None, objects=None, seed=None, time_limit=N
             "seed": int(scene.video_sprites.seed if seed is None else seed),
             "actors": out_actors, "constraints": constraints}
     optimizer = {"patience": int(scene.video_sprites.patience)}
-    if scene.video_sprites.start != "both":  # the core's default
+    if scene.video_sprites.start != "auto":  # the core's default
         optimizer["init"] = scene.video_sprites.start
     limit = scene.video_sprites.time_limit if time_limit is None else time_limit
     if limit and limit > 0:

@@ -382,7 +382,9 @@ def _stages(blend, out, frames, seed, time_limit, samples, engine, log, report):
     plan = solve_layer.plan_solve(scene, bpy.context.evaluated_depsgraph_get(), seed=seed, time_limit=time_limit)
     for warning in plan.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    solution = solve_layer.run_solve(plan, progress=log.progress())
+    # The scene's settings in the panels' words, the time limit as this command's flag.
+    solution = solve_layer.run_solve(plan, progress=log.progress(),
+                                     words=lambda text: solve_layer.blender_words(text, flags=True))
     solve_layer.apply_solve(scene, plan, solution)
     unmet = f", unmet: {'; '.join(solution.unmet)}" if solution.unmet else ", every constraint met"
     log.end(f"total cost {solution.total_cost:.6g} after {solution.stats.get('iterations', 0)} iterations"

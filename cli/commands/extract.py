@@ -31,16 +31,18 @@ def add_arguments(p):
                         "images), or auto (decide from the footage; default)")
     p.add_argument("--key-colour", metavar="RGB", help="chroma-key colour, R,G,B or hex (default: estimated)")
     p.add_argument("--mirror", action="store_true", help="add a mirrored copy of every sprite")
-    p.add_argument("--turns", type=int, choices=(1, 2, 4), default=1,
+    p.add_argument("--turns", choices=("auto", "1", "2", "4"), default="auto",
                    help="seen from above: 4 adds copies of every sprite turned by 90, 180 and 270 degrees with "
-                        "their motion, 2 the half turn (default 1: none)")
+                        "their motion, 2 the half turn, 1 none; auto (default): 4 where the footage is seen from "
+                        "above (top-down), else 1 (refused where the subject stands upright)")
     p.add_argument("--camera", metavar="CAMERA.json",
                    help="ground-calibrated camera (see 'calibrate'); default: an uncalibrated view "
                         "(--camera-model)")
-    p.add_argument("--camera-model", choices=("auto", "topdown", "side"), default="auto",
+    p.add_argument("--camera-model", choices=("auto", "topdown", "side", "oblique"), default="auto",
                    help="without --camera: topdown (seen from above), side (a level side view: ground from the "
-                        "lowest point, motion across the picture only), or auto (decide from the footage; "
-                        "default)")
+                        "lowest point, motion across the picture only), oblique (an elevated, tilted camera: "
+                        "positions in the picture, sizes unknown until calibrated), or auto (decide from the "
+                        "footage; default)")
     p.add_argument("--scale", type=float, metavar="M_PER_PX",
                    help="metres per pixel without --camera (default: from --known-length or --subject-height, "
                         "else 1 mm per pixel is assumed)")
@@ -107,7 +109,8 @@ def run(args):
                           raster_height=args.raster_height, scale=args.scale, fps=args.fps, smooth=args.smooth,
                           camera_model=args.camera_model, known_length=args.known_length,
                           between=_between(args.between), subject_height=args.subject_height,
-                          register=args.register, turns=args.turns, clean_plate=_clean_plate(args.clean_plate))
+                          register=args.register,
+                          turns=args.turns if args.turns == "auto" else int(args.turns), clean_plate=_clean_plate(args.clean_plate))
     result = extract(args.footage, args.output, camera=args.camera, options=opts, overwrite=args.overwrite,
                      progress=None if args.quiet else TextProgress())
     for line in result.summary():

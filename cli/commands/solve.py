@@ -8,6 +8,7 @@ from ...core.io.solution_file import write_solution
 from ...core.search.solve import solution_dict, solve_animation
 from ...core.spec.parse import load_spec_json
 from ...core.spec.resolve import resolve_spec
+from ...core.spec.types import INIT_CHOICES
 
 HELP = "optimize the actors' sprite sequences for an animation spec (Sections 4 and 5)"
 
@@ -22,6 +23,9 @@ def add_arguments(parser):
                         help="seconds to optimize (results then depend on machine speed)")
     parser.add_argument("--method", choices=("replace", "beam"), default=None,
                         help="repeated subsequence replacement (default) or beam search")
+    parser.add_argument("--init", choices=INIT_CHOICES, default=None,
+                        help="where the optimization starts (overrides the spec's optimizer init; default auto: "
+                             "the reach start, each path walked to its end, when an actor has a path, else both)")
     parser.add_argument("--iterations", type=int, default=None,
                         help="budget of replacement tries, all actors together")
     parser.add_argument("--no-cache", action="store_true", help="do not read or write the shortest-path cache")
@@ -44,6 +48,8 @@ def run(args):
     spec, libraries, paths = resolved.spec, resolved.libraries, resolved.paths
     if args.iterations is not None:
         spec.optimizer["max_iterations"] = args.iterations
+    if args.init is not None:
+        spec.optimizer["init"] = args.init
     progress = None if args.quiet else TextProgress()
     result = solve_animation(spec, libraries, method=args.method, time_limit=args.time_limit,
                              progress=progress, use_cache=not args.no_cache)

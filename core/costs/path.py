@@ -8,6 +8,7 @@ any part of the path not yet reached.
 import numpy as np
 
 from .footage import footage_motion
+from .levers import lever, topdown_without_turns
 from .state import STILL, wrap_angle
 from .term import Term, TermReport
 
@@ -321,6 +322,40 @@ class PathTerm(Term):
             cache["final"] = float(out[0])
         return out
 
+    def _walk_levers(self, m, motion, rem, walked, played, allowed, tight, stalled):
+        """What would let the actor walk on to the path's end, most telling first (see :mod:`.levers`).
+
+        ``played`` frames walked ``walked`` metres; ``allowed`` frames is the
+        most the window or the actor's longest length gives.
+        """
+        s, fps, total = self.spec, m.fps, self.line.total
+        length = lever("window") if s.window is not None else lever("max_length")
+        usual = motion["usual_speed"]
+        asked = total / (allowed / fps)  # m/s the path asks over the frames allowed
+        helps = []
+        if topdown_without_turns(m.library):
+            helps.append(lever("turns"))
+        if tight < motion["tight_radius"]:
+            helps.append(f"a wider turn in the path (radius {_up(motion['tight_radius'])} m or more, "
+                         f"now {tight:.2g} m)")
+        # Out of frames, or a path faster than the footage walks: more frames or a slower path.
+        if not stalled or (usual > 0 and asked > usual):
+            # The frames the path takes at the pace walked so far, else at the footage's usual speed.
+            pace = walked / played * fps if played > 0 and walked > 0 else usual
+            frames = int(np.ceil(total / pace * fps)) if pace > 0 else 0
+            more = f"of about {frames} frames" if frames > allowed else "of more frames"
+            if usual > 0 and asked > usual:
+                slower = (f"a slower path (it asks {asked:.3g} m/s over the {allowed} frames allowed; the "
+                          f"footage usually walks {usual:.3g} m/s)")
+            else:
+                slower = "a shorter path"
+            helps.append(f"{length} {more} (now {allowed}), or {slower}")
+        if stalled:
+            helps.append(lever("transitions"))
+        if rem <= 3 * s.tolerance:
+            helps.append(f"{lever('tolerance')} of {_up(rem)} m or more (now {s.tolerance:g} m)")
+        return helps
+
     def report(self, world):
         b = world.batches[self.actors[0]]
         ang, dist, _, remaining = self._walk(b)
@@ -349,15 +384,21 @@ class PathTerm(Term):
             if tight < motion["tight_radius"]:
                 why.append(f"tightest turn in the footage: {motion['tight_radius']:.2g} m radius "
                            f"(the path turns at {tight:.2g} m)")
-            if need * m.fps > allowed:
+            if motion["fast_speed"] > 0 and need * m.fps > allowed:  # (a library too short to measure says nothing)
                 why.append(f"too slow for the length allowed: needs {need:.3g} s at the footage's fastest run "
                            f"({motion['fast_speed']:.3g} m/s), {allowed / m.fps:.3g} s allowed")
             elif b.lengths[0] < allowed and not b.partial:
                 why.append(f"the sequence stopped at {int(b.lengths[0])} of {allowed} frames: the footage's runs "
                            "and transitions do not follow the path on from there")
-            reasons.append("; ".join(why))
+            helps = self._walk_levers(m, motion, rem, walked, int(b.lengths[0]), allowed, tight,
+                                      stalled=b.lengths[0] < allowed and not b.partial)
+            reasons.append("; ".join(why) + "; " + _would_help(helps))
         if mean > s.tolerance:
-            reasons.append(f"mean distance to the path {mean:.3g} m exceeds the tolerance {s.tolerance:g} m")
+            helps = [f"{lever('tolerance')} of {_up(mean)} m or more (now {s.tolerance:g} m)"]
+            if topdown_without_turns(m.library):
+                helps.append(lever("turns"))
+            reasons.append(f"mean distance to the path {mean:.3g} m exceeds the tolerance {s.tolerance:g} m; "
+                           + _would_help(helps))
         return TermReport(cost=float(ca + cd + cr),
                           terms={"angle": float(ca), "distance": float(cd), "remaining": float(cr)},
                           measures={"mean_distance": mean, "max_distance": float(d.max()) if d.size else 0.0,
@@ -366,3 +407,18 @@ class PathTerm(Term):
                              "footage_fastest_run": motion["fast_speed"], "needed_s": need},
                           unmet=bool(reasons),
                           reason="; ".join(reasons))
+
+
+def _up(x):
+    """``x`` rounded up to two significant figures, for a setting that would do."""
+    if not x > 0 or not np.isfinite(x):
+        return f"{x:.2g}"
+    e = 10.0 ** (np.floor(np.log10(x)) - 1)
+    return f"{np.ceil(round(x / e, 4)) * e:.2g}"  # a figure a hair over (float32 positions) stays as it reads
+
+
+def _would_help(helps):
+    """``helps`` as the message's last clause."""
+    if not helps:
+        return "what would help: a path nearer the footage's own walks"
+    return "what would help: " + ("; or ".join(helps))

@@ -15,6 +15,14 @@ Three models:
   away that one scale holds (``metres_per_pixel``). Image x is world x, image
   up is world z, and the floor is the pixel row ``origin[1]``: every ground
   point lies on ``y = 0`` (motion across the picture only).
+* ``oblique``: no calibration; an elevated, tilted camera whose scale is not
+  known (it changes with the distance). The ground is the picture of the
+  floor at one scale, like ``topdown`` (image x along world x, image y along
+  world -y; a subject's ground point is its lowest point, as for ``side``),
+  and heights go up the picture at that scale: world ``(x, y, z)`` is the
+  pixel ``origin + (x, -(y + z)) / metres_per_pixel``. So a billboard stands
+  where the subject's feet are in the picture and is the subject's picture,
+  at a size and speed that are the picture's, not the world's.
 
 For a camera that moves (:class:`FrameRegistrar`), ``origin`` is where the
 world origin is in the first frame; :meth:`Camera.shifted` gives the camera of
@@ -30,7 +38,8 @@ The JSON form (written by :meth:`Camera.to_json`, read by :func:`load_camera`)::
     {"format": "video-sprites-camera", "version": 1, "model": "side",
      "image_size": [w, h], "metres_per_pixel": 0.003, "origin": [u0, v0]}
 
-(``origin`` is optional for ``topdown``.)
+(``origin`` is optional for ``topdown`` and ``oblique``, whose JSON is the
+top-down one with ``"model": "oblique"``.)
 """
 
 
@@ -45,7 +54,7 @@ __all__ = ["Camera", "FrameRegistrar", "load_camera", "look_at", "UNCALIBRATED"]
 
 CAMERA_FORMAT = "video-sprites-camera"
 #: the models that need no calibration: one scale, no perspective
-UNCALIBRATED = ("topdown", "side")
+UNCALIBRATED = ("topdown", "side", "oblique")
 
 
 def look_at(eye, target, up=(0.0, 0.0, 1.0)):
@@ -76,7 +85,7 @@ class Camera:
         Pinhole intrinsics, distortion, and world-to-camera pose.
     metres_per_pixel : float, optional
         Scale of an uncalibrated camera (give this instead of K, R, t).
-    model : {"topdown", "side"}, optional
+    model : {"topdown", "side", "oblique"}, optional
         Which uncalibrated model (with ``metres_per_pixel``; default topdown).
     origin : (float, float), optional
         Pixel of the world origin (uncalibrated models): the image centre by
@@ -95,8 +104,8 @@ class Camera:
             if not (self.metres_per_pixel > 0 and np.isfinite(self.metres_per_pixel)):
                 raise VideoSpritesError("camera: metres_per_pixel must be positive")
             if origin is None:
-                origin = (self.image_size[0] / 2, self.image_size[1] / 2 if self.model == "topdown"
-                          else float(self.image_size[1]))
+                origin = (self.image_size[0] / 2, float(self.image_size[1]) if self.model == "side"
+                          else self.image_size[1] / 2)
             self.origin = np.asarray(origin, float).reshape(2)
             if not np.all(np.isfinite(self.origin)):
                 raise VideoSpritesError("camera: origin must be two finite pixel coordinates")
@@ -125,6 +134,9 @@ class Camera:
             uv += self.origin
         elif self.model == "side":
             uv = np.stack([pts[:, 0] / self.metres_per_pixel, -pts[:, 2] / self.metres_per_pixel], axis=1)
+            uv += self.origin
+        elif self.model == "oblique":
+            uv = np.stack([pts[:, 0], -(pts[:, 1] + pts[:, 2])], axis=1) / self.metres_per_pixel
             uv += self.origin
         else:
             rvec, _ = cv2.Rodrigues(self.R)
@@ -156,7 +168,7 @@ class Camera:
             or above the horizon).
         """
         uv = np.asarray(uv, float)
-        if self.model == "topdown":
+        if self.model in ("topdown", "oblique"):
             c = uv - self.origin
             return np.stack([c[..., 0], -c[..., 1]], axis=-1) * self.metres_per_pixel
         if self.model == "side":

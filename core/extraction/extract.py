@@ -9,8 +9,10 @@ disk. Peak memory depends on the frame size and the sample count, never on
 the clip's length.
 
 Without a calibrated camera the first pass also picks the uncalibrated model
-(top-down or a level side view) and its scale (a known length, the subject's
-height, or an assumed 1 mm per pixel), and finds out whether the camera moves
+(top-down, a level side view, or an oblique view whose sizes are unknown) and
+its scale (a known length, the subject's height, or an assumed 1 mm per
+pixel), the turned copies (``turns`` auto: quarter turns from above), and
+finds out whether the camera moves
 (registered neighbouring frames); a camera that moves has every frame
 registered to the background in the second pass, so that ground positions
 are the subject's, not the camera's. What was assumed is in the summary and
@@ -32,11 +34,12 @@ from ..progress import check_cancel, report
 from .billboard import Raster
 from .camera import UNCALIBRATED, Camera, FrameRegistrar, load_camera
 from .footage import open_footage
+from .follow import check_turning
 from .keying import choose_key, fit_key, frame_background, load_clean_plate
 from .mosaic import BackgroundMosaic
 from .options import DROP_REASONS, ExtractOptions, ExtractResult, still_subject
 from .sprites import Identities, billboard_sprite, detect, movers, overlap, refine
-from .view import camera_motion, fit_raster, uncalibrated_camera
+from .view import camera_motion, choose_turns, fit_raster, uncalibrated_camera
 
 __all__ = ["ExtractOptions", "ExtractResult", "extract", "library_paths", "DROP_REASONS"]
 
@@ -216,10 +219,11 @@ def _first_pass(clip, camera, opts, progress, cancel, plate=None):
         raise VideoSpritesError(f"{clip.path}: no frame could be decoded in range {opts.start}:{opts.stop}")
     kind, reason, pad, model, motion = _fit_key(clip, samples, opts, plate)
     camera, cam_info = _fit_camera(camera, clip, opts, samples, model, pad, min_area)
-    if opts.turns > 1 and camera.model != "topdown":
-        raise VideoSpritesError(f"{clip.path}: turned copies need a view from above, but the footage is read as a "
-                                f"{camera.model} view ({cam_info.get('reason')}); leave out the turns, or give "
-                                "camera model topdown if it is seen from above")
+    # a camera that turns (a tracker's aligned crop) is refused here, before anything is written
+    cam_info["turning"] = check_turning(clip, model, kind, opts.start, opts.stop)
+    turns, why = choose_turns(opts, camera, cam_info, clip.path)
+    cam_info["turns"] = {"asked": opts.turns, "turns": turns, "reason": why}
+    opts = replace(opts, turns=turns)
     cam_info["moving"] = bool(model.local)
     cam_info["background_shift_px_per_4_frames"] = motion
     registrar = None
@@ -440,6 +444,7 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     clip = open_footage(footage, fps=opts.fps)
     plate = None if opts.clean_plate is None else load_clean_plate(opts.clean_plate, clip)
     first = _first_pass(clip, _check_camera(camera, opts, clip), opts, progress, cancel, plate)
+    opts = replace(opts, turns=first.cam_info["turns"]["turns"])  # "auto" resolved by the first pass
     if first.registrar is not None:
         _register_background(first, opts, progress, cancel)
     source = {"path": os.path.abspath(clip.path), "sha256": file_sha256(clip.path) if os.path.exists(clip.path)
@@ -477,4 +482,4 @@ def extract(footage, dest, camera=None, options=None, overwrite=False, progress=
     return ExtractResult(dests, first.kind, first.reason, second.frames_read, kept, second.dropped,
                          first.raster.as_dict(), time.perf_counter() - t0, params, cam_info,
                          dict(registrar.offsets) if registrar is not None else {},
-                         notes=[still["note"]] if still else [])
+                         notes=[n for n in (cam_info.get("warning"), still and still["note"]) if n])

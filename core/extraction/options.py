@@ -12,7 +12,8 @@ import numpy as np
 
 from ..errors import VideoSpritesError
 
-__all__ = ["ExtractOptions", "ExtractResult", "DROP_REASONS", "CAMERA_LABELS", "still_subject"]
+__all__ = ["ExtractOptions", "ExtractResult", "DROP_REASONS", "CAMERA_LABELS", "CAMERA_MODELS", "still_subject",
+           "CLI_CLEAN_PLATE", "CLI_CALIBRATE", "CLI_NO_TURNS", "CLI_TOPDOWN", "CLI_SCALE"]
 
 #: why a frame gives no sprite, as counted in the summary and the manifest; with several
 #: subjects, ``merged``: the subject shares one blob with another, ``identity``: the
@@ -21,7 +22,24 @@ __all__ = ["ExtractOptions", "ExtractResult", "DROP_REASONS", "CAMERA_LABELS", "
 DROP_REASONS = ("missing", "border", "cut", "merged", "still", "identity")
 
 #: the camera models as the summary names them
-CAMERA_LABELS = {"pinhole": "calibrated", "topdown": "top-down", "side": "side view"}
+CAMERA_LABELS = {"pinhole": "calibrated", "topdown": "top-down", "side": "side view",
+                 "oblique": "oblique, uncalibrated"}
+
+#: the uncalibrated models ``camera_model`` may choose (besides ``auto``)
+CAMERA_MODELS = ("topdown", "side", "oblique")
+
+# How the command line words its remedies, as core's messages put them (other front ends put
+# their own words in their place: see operators/import_footage.py blender_words).
+#: calibrating the camera, for an oblique view's sizes
+CLI_CALIBRATE = ("calibrate the camera (calibrate --points POINTS.csv --footage FOOTAGE -o CAMERA.json, with four "
+                 "or more floor points: pixel u,v and ground x,y in metres) and extract again with --camera "
+                 "CAMERA.json")
+#: no turned copies
+CLI_NO_TURNS = "leave out --turns (or give --turns 1)"
+#: the top-down model, chosen
+CLI_TOPDOWN = "give --camera-model topdown"
+#: an uncalibrated view's scale
+CLI_SCALE = "--known-length or --subject-height (or a calibrated --camera)"
 
 
 @dataclass
@@ -55,10 +73,15 @@ class ExtractOptions:
         Metres per pixel of an uncalibrated view (top-down or side); None:
         from ``known_length`` or ``subject_height``, else 1 mm per pixel is
         assumed (and the summary says so).
-    camera_model : {"auto", "topdown", "side"}
+    camera_model : {"auto", "topdown", "side", "oblique"}
         Uncalibrated model without a camera file; ``auto`` tells a level side
-        view (an upright subject whose feet stay on one row) from a view
-        from above, and says why.
+        view (an upright subject whose feet stay on one row), an oblique
+        view (an elevated, tilted camera: the subject's size grows with its
+        row, or it stands upright while its feet wander) and a view from
+        straight above apart, and says why
+        (:func:`core.extraction.view.choose_view`). An oblique view's sizes
+        and speeds are unknown without calibration: the summary's note says
+        so and how to calibrate.
     known_length : float or None
         A length in the footage, metres, between the pixels ``between``: sets
         the scale.
@@ -79,7 +102,10 @@ class ExtractOptions:
     smooth : float
         Standard deviation, in frames, of the smoothing of each run's ground
         track (0: positions exactly as measured).
-    turns : {1, 2, 4}
+    turns : {"auto", 1, 2, 4}
+        ``auto`` (the default): 4 where the footage is seen from above
+        (top-down, chosen or told from the footage), 1 elsewhere; the
+        manifest's ``camera_model["turns"]`` says what was chosen and why.
         A view from above only: 4 adds copies of every sprite turned by 90,
         180 and 270 degrees about its ground point, with its motion (2: the
         half turn). Seen from straight above and lit from above, a turned
@@ -115,7 +141,7 @@ class ExtractOptions:
     start: int = 0
     stop: int = None
     smooth: float = 6.0
-    turns: int = 1
+    turns: object = "auto"
     clean_plate: object = None
 
     def validate(self):
@@ -131,8 +157,9 @@ class ExtractOptions:
             raise VideoSpritesError("samples must be at least 5")
         if self.scale is not None and not (self.scale > 0 and np.isfinite(self.scale)):
             raise VideoSpritesError("scale must be positive")
-        if self.camera_model not in ("auto", "topdown", "side"):
-            raise VideoSpritesError(f"unknown camera model {self.camera_model!r}; choose auto, topdown or side")
+        if self.camera_model not in ("auto",) + CAMERA_MODELS:
+            raise VideoSpritesError(f"unknown camera model {self.camera_model!r}; choose auto, topdown, side or "
+                                    "oblique")
         if self.register not in ("auto", "on", "off"):
             raise VideoSpritesError(f"register must be auto, on or off (got {self.register!r})")
         if (self.known_length is None) != (self.between is None):
@@ -157,10 +184,12 @@ class ExtractOptions:
                                     "--known-length instead")
         if self.smooth < 0:
             raise VideoSpritesError("smooth must not be negative")
-        if self.turns not in (1, 2, 4):
-            raise VideoSpritesError(f"turns must be 1 (none), 2 (half turn) or 4 (quarter turns), got {self.turns}")
-        if self.turns > 1 and self.camera_model == "side":
-            raise VideoSpritesError("turned copies need a view from above; a side view's subject stands upright")
+        if isinstance(self.turns, bool) or self.turns not in ("auto", 1, 2, 4):
+            raise VideoSpritesError(f"turns must be auto, 1 (none), 2 (half turn) or 4 (quarter turns), got "
+                                    f"{self.turns!r}")
+        if self.turns != "auto" and self.turns > 1 and self.camera_model in ("side", "oblique"):
+            raise VideoSpritesError(f"turned copies need a view from above; a {CAMERA_LABELS[self.camera_model]}'s "
+                                    "subject stands upright, and a turned copy would lie on its side")
         if self.start < 0 or (self.stop is not None and self.stop <= self.start):
             raise VideoSpritesError(f"frame range {self.start}:{self.stop} is empty")
         plate = self.clean_plate
@@ -211,6 +240,8 @@ class ExtractResult:
         if cm.get("floor_row") is not None:
             text += f", floor at row {cm['floor_row']:.0f}"
         text += f"; {cm['reason']}"
+        if cm.get("sizes") == "unknown":
+            text += "; sizes and speeds unknown (see the note)"
         reg = cm.get("registered")
         if reg:
             text += (f"; registered to the moving background ({reg['motion']}, {reg['frames']} frames, "
@@ -227,7 +258,11 @@ class ExtractResult:
 
     def summary(self):
         """Human-readable lines."""
-        lines = [f"key: {self.key} ({self.key_reason})", self.camera_line(),
+        lines = [f"key: {self.key} ({self.key_reason})", self.camera_line()]
+        turns = self.camera_model.get("turns") if self.camera_model else None
+        if turns:
+            lines.append(f"turns: {turns['turns']} ({turns['reason']})")
+        lines += [
                  f"frames read: {self.frames} in {self.seconds:.1f} s ({self.frames / max(self.seconds, 1e-9):.0f}/s)",
                  f"raster: {self.raster['width']}x{self.raster['height']} px at "
                  f"{self.raster['metres_per_pixel'] * 1000:.2f} mm/px"]

@@ -17,12 +17,13 @@ import time
 
 import numpy as np
 
+from ..costs.levers import lever
 from ..costs.state import Batch
 from ..errors import VideoSpritesError
 from ..io.library import predecessors
 from ..progress import check_cancel, report
 
-__all__ = ["beam_search", "beam_search_all", "patience_for", "extend_beams"]
+__all__ = ["beam_search", "beam_search_all", "patience_for", "extend_beams", "too_short_message"]
 
 
 def patience_for(fps, seconds=2.0):
@@ -45,7 +46,7 @@ def extend_beams(csr, beams, at_end):
     return np.concatenate([nxt[:, None], beams[rep]], axis=1)
 
 
-def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patience=None):
+def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patience=None, stats=None):
     """Beam search for actor ``a``, the other active actors held fixed.
 
     Parameters
@@ -66,6 +67,9 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patien
         complete sequence (for initialization: a search up to a long
         ``max_length`` costs time quadratic in it, and once a path is walked the
         longer sequences only get worse).
+    stats : dict, optional
+        Filled with ``"longest"``: the most frames a kept sequence reached
+        (what a message says when none reaches ``min_length``).
 
     Returns
     -------
@@ -100,6 +104,7 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patien
         beams = np.arange(m.count, dtype=np.int64)[order[:width], None]
     best, best_cost, best_n = None, np.inf, 0
     lo, hi = spec.min_length, spec.max_length
+    longest = 1
     for n in range(2, hi + 1):
         check_cancel(cancel)
         if deadline is not None and time.monotonic() >= deadline:
@@ -109,6 +114,7 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patien
         cand = extend_beams(csr, beams, forward)
         if len(cand) == 0:
             break
+        longest = n
         lengths = np.full(len(cand), n, np.int64)
         b = Batch(m, cand, lengths)
         b.partial = True
@@ -131,7 +137,37 @@ def beam_search(model, a, width=32, rng=None, deadline=None, cancel=None, patien
         if keep.size == 0:
             break
         beams = cand[keep]
+    if stats is not None:
+        stats["longest"] = longest
     return best, best_cost
+
+
+def too_short_message(model, a, longest):
+    """Why no sequence of actor ``a`` reaches its ``min_length``, and what to shorten or relax.
+
+    Parameters
+    ----------
+    model : core.costs.model.CostModel
+    a : int
+    longest : int
+        The most frames the search's sequences reached before every one ran
+        into a sprite with no transition on.
+    """
+    spec = model.models[a].spec
+    if longest >= spec.min_length:  # walks that long exist, but each costs without bound
+        return (f"actor {spec.name!r}: beam search found no sequence of {spec.min_length} frames or more "
+                f"at a finite cost; shorten {lever('min_length')} (now {spec.min_length}) or relax the actor's "
+                "constraints")
+    # The length a sequence must reach: the actor's min_length, or its length when none is given.
+    sets = lever("length") if spec.min_length == spec.length else lever("min_length")
+    shorten = [f"shorten {sets} to {longest} frames or fewer (now {spec.min_length})"]
+    pinned = spec.start_sprite if spec.fixed == "start" else spec.end_sprite
+    if pinned is not None:
+        key = "start_sprite" if spec.fixed == "start" else "end_sprite"
+        shorten.append(f"free {lever(key)} (sprite {pinned}, where every walk begins)")
+    shorten.append(f"give the library more ways on: {lever('transitions')}")
+    return (f"actor {spec.name!r}: beam search found no sequence of {spec.min_length} frames or more: the "
+            f"longest walk it found through its library's transitions has {longest} frames; " + "; or ".join(shorten))
 
 
 def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, cancel=None, patience=None,
@@ -165,11 +201,12 @@ def beam_search_all(model, width=32, seed=0, time_limit=None, progress=None, can
         ok = True
         for done, a in enumerate(range(model.n_actors) if order is None else order):
             dl = deadline if best is not None else None  # the first round always finishes
-            seq, _ = beam_search(model, a, w, rng, dl, cancel, patience)
+            found = {}
+            seq, _ = beam_search(model, a, w, rng, dl, cancel, patience, stats=found)
             if seq is None:
                 if best is None:
-                    raise VideoSpritesError(f"actor {model.models[a].spec.name!r}: beam search found no "
-                                            f"sequence of {model.models[a].spec.min_length} frames or more")
+                    raise VideoSpritesError(too_short_message(model, a, found.get("longest", 1)),
+                                            actor=model.models[a].spec.name)
                 ok = False
                 break
             model.set_sequence(a, seq)

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from ..costs.levers import lever
 from ..costs.state import Batch
 from ..errors import VideoSpritesError
 from ..progress import check_cancel
@@ -192,6 +193,7 @@ def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
         succ = _inverse(succ)
     m = model_actor.count
     start = spec.start_sprite if spec.start_sprite is not None else spec.end_sprite
+    longest = 0
     for _attempt in range(50):
         cur = int(start) if start is not None else int(rng.integers(m))
         seq = [cur]
@@ -208,8 +210,11 @@ def random_sequence(model_actor, length, rng, nxt=None, stay=0.9):
         if len(seq) == length:
             seq = np.asarray(seq, np.int64)
             return seq[::-1].copy() if spec.end_sprite is not None else seq
+        longest = max(longest, len(seq))
     raise VideoSpritesError(f"actor {spec.name!r}: no sequence of {length} frames exists in its library "
-                            "(too few transitions)")
+                            f"(too few transitions: 50 random walks ended within {longest} frames); shorten "
+                            f"{lever('length')} to {longest} frames or fewer, or give the library more ways on: "
+                            f"{lever('transitions')}", actor=spec.name)
 
 
 _HASH = np.random.default_rng(12345).integers(1, 2 ** 62, size=1 << 16, dtype=np.int64)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..costs.levers import lever
 from ..costs.model import CostModel
 from ..costs.smoothness import jump_stats
 from ..errors import Cancelled, VideoSpritesError
@@ -24,7 +25,8 @@ from .reach import path_term, reach_search
 from .replacement import formation_stages, optimize
 from .shortest_paths import TransitionGraph, load_or_compute_paths
 
-__all__ = ["SolveResult", "snapshot", "solve_animation", "solution_from_result", "solution_dict", "step_cost_for"]
+__all__ = ["SolveResult", "snapshot", "solve_animation", "solution_from_result", "solution_dict", "step_cost_for",
+           "start_for"]
 
 
 @dataclass
@@ -259,7 +261,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
         model.set_sequence(a, s)
     stats.update(total=best.total, iterations=best.iterations, accepted=best.accepted,
                  stopped=plan.stopped or best.stopped, optimize_s=best.elapsed, paths_s=t_paths,
-                 elapsed_s=time.monotonic() - t0, n_nearest=opt["n_nearest"], init=plan.best_kind,
+                 elapsed_s=time.monotonic() - t0, n_nearest=opt["n_nearest"], init=plan.best_kind, start=plan.init,
                  init_totals=plan.runs, runs=plan.run_log)
     if snaps is not None:
         snaps.final(best.total)
@@ -296,10 +298,49 @@ def _approx_paths(model, graphs, libraries, n_nearest, progress, cancel, use_cac
     return ApproxPaths(model, plain, n_nearest, seed=seed)
 
 
+def start_for(model, init, time_limit=None, max_iterations=None):
+    """The start ``init`` names for ``model``'s actors: ``"auto"`` made ``"reach"`` or ``"both"``.
+
+    ``"auto"`` is the reach start under a time limit or a number of tries
+    when some actor has a path the reach search can walk (:func:`core.search.reach.path_term`),
+    else ``"both"``. A beam start stalls partway along a path that the
+    footage follows only by joining short runs (slow or top-down footage).
+    A solve left to converge then walks the paths still unmet from its best
+    so far (see :class:`_RunPlan`), which costs less than a reach start up
+    front (a reach search of a mouse's circle takes minutes); under a budget
+    no run may converge, so that walk never comes, and the reach start
+    walks each path first (the actors without one start from the beam
+    search, as in ``"beam"``). The default's reach search then gets half of
+    the limit; one that walks nothing by then leaves the beam start, and the
+    solve goes on as ``"both"`` (a random start follows). Other values are
+    returned as they are.
+
+    Parameters
+    ----------
+    model : core.costs.model.CostModel
+    init : str
+        One of :data:`core.spec.types.INIT_CHOICES`.
+    time_limit : float or None
+        The solve's time limit, seconds.
+    max_iterations : int or None
+        The solve's tries in all.
+
+    Returns
+    -------
+    str
+    """
+    if init != "auto":
+        return init
+    if time_limit is None and max_iterations is None:
+        return "both"
+    return "reach" if any(path_term(model, a) is not None for a in range(model.n_actors)) else "both"
+
+
 class _RunPlan:
     """The runs of one solve: optimize from each start in turn, then from more while they pay.
 
-    ``"both"`` optimizes from each initializer (sharing the time) and keeps the
+    The start is the spec's ``"init"``, with ``"auto"`` resolved by
+    :func:`start_for`. ``"both"`` optimizes from each initializer (sharing the time) and keeps the
     better: beam search suits paths, a random walk suits look-ahead goals it
     would walk past greedily. When every run has converged, a path still
     unwalked gets, once, a start from the best so far with that path walked
@@ -317,7 +358,10 @@ class _RunPlan:
         self.keep_best_on_cancel = keep_best_on_cancel
         self.rng = np.random.default_rng(model.spec.seed)
         self.width = opt["init_width"]
-        self.kinds = [("beam", self.width), ("random", None)] if opt["init"] == "both" else [(opt["init"], self.width)]
+        self.init = start_for(model, opt["init"], opt["time_limit"], opt["max_iterations"])
+        self.auto = opt["init"] == "auto"
+        self.reach_walked = False  # whether the reach start walked some path
+        self.kinds = [("beam", self.width), ("random", None)] if self.init == "both" else [(self.init, self.width)]
         self.widest = self.width * _WIDEN ** _MAX_WIDENINGS
         self.best = self.best_kind = None
         self.runs, self.run_log = {}, []
@@ -352,9 +396,14 @@ class _RunPlan:
             init, _, _ = beam_search_all(model, w, spec.seed, None, None, self.cancel,
                                          patience=patience_for(spec.fps), order=self.order)
             if kind == "reach":
+                # The default start keeps at least half a time limit for optimizing: a reach
+                # search not done by then walks nothing, and the beam's start stands.
+                limit = self.opt["time_limit"]
+                deadline = self.t0 + 0.5 * limit if self.auto and limit is not None else None
                 # The beam's sequences stand for the actors the reach search cannot walk.
                 walked = _walk_paths(model, init, self.opt["reach_width"], self.cancel,
-                                     _stage(self.progress, self.hi, self.hi))
+                                     _stage(self.progress, self.hi, self.hi), deadline)
+                self.reach_walked = walked is not None
                 init = walked if walked is not None else init
             return init
         if kind == "walked":
@@ -382,6 +431,10 @@ class _RunPlan:
         kind, w = self.kinds[j]
         t_init = time.monotonic() - self.t0
         init = self._start(kind, w)
+        if kind == "reach" and not self.reach_walked:
+            kind = "beam"  # nothing walked: it is the beam start
+            if self.auto and j == 0:
+                self.kinds.append(("random", None))  # and the default goes on as "both" would
         remaining, lo, self.hi = self._shares(j)
         label = "reach" if kind == "walked" else kind if w is None or w == self.width or kind == "reach" \
             else f"beam{w}"
@@ -415,9 +468,10 @@ class _RunPlan:
     def _plan_more(self):
         """Every run converged: plan one more start, or none (see the class docstring)."""
         opt, model = self.opt, self.model
-        tried = max((ww for k, ww in self.kinds if k == "beam"), default=0)
+        # A reach start began with a beam search of its width: an unmet spec widens it the same way.
+        tried = max((ww for k, ww in self.kinds if k in ("beam", "reach")), default=0)
         left = None if opt["time_limit"] is None else opt["time_limit"] - (time.monotonic() - self.t0)
-        if opt["init"] != "random" and (left is None or left > _MIN_RESTART_S):
+        if self.init != "random" and (left is None or left > _MIN_RESTART_S):
             for a, sq in enumerate(self.best.sequences):
                 model.set_sequence(a, sq)
             if not self.reach_tried and not any(k == "reach" for k, _ in self.kinds):
@@ -471,13 +525,25 @@ def snapshot(model, library_paths=None):
     return _tracks(model, model.world.batches, library_paths)
 
 
-def _unmet(costs):
+def _budget_note(stopped):
+    """What an unmet constraint's reason adds when the solve ended before it converged, or ''."""
+    if stopped == "time":
+        return f"the solve stopped at its time limit before it converged: {lever('time_limit')} may meet it"
+    if stopped == "iterations":
+        return f"the solve stopped after its tries before it converged: {lever('max_iterations')} may meet it"
+    if stopped == "cancelled":
+        return "the solve was stopped early: a solve left to run until it converges may meet it"
+    return ""
+
+
+def _unmet(costs, note=""):
     unmet = []
     for c in costs:
         if c["unmet"]:
             where = f"constraint {c['constraint']} ({c['type']})" if c["constraint"] is not None else c["type"]
+            why = "; ".join(r for r in (c["reason"], note) if r)
             unmet.append(f"{where} of {', '.join(repr(x) for x in c['actors'][:4])}"
-                         f"{' ...' if len(c['actors']) > 4 else ''}: {c['reason']}")
+                         f"{' ...' if len(c['actors']) > 4 else ''}: {why}")
     return unmet
 
 
@@ -494,9 +560,11 @@ def solution_from_result(result, library_paths=None):
     """
     model = result.model
     costs = model.breakdown()
+    # The rows stay the model's breakdown; the unmet lines also say when the solve stopped short.
+    note = _budget_note((result.stats or {}).get("stopped"))
     return Solution(fps=model.spec.fps, seed=model.spec.seed, method=result.method,
                     total_cost=float(sum(c["cost"] for c in costs)),
-                    actors=snapshot(model, library_paths), costs=jsonable(costs), unmet=_unmet(costs),
+                    actors=snapshot(model, library_paths), costs=jsonable(costs), unmet=_unmet(costs, note),
                     history=[[round(float(t), 4), int(i), float(c)] for t, i, c in result.history],
                     stats=jsonable(result.stats))
 

@@ -23,6 +23,7 @@ import numpy as np
 from ..errors import SpecError
 from ..io.json_files import read_json
 from .types import (
+    INIT_CHOICES,
     OPTIMIZER_DEFAULTS,
     ActorSpec,
     AnimationSpec,
@@ -194,7 +195,7 @@ def _optimizer(raw_opt, top):
         if key not in opt:
             octx.fail(f"unknown option {key!r} (known: {', '.join(opt)})")
         if key in ("method", "init"):
-            allowed = ("replace", "beam") if key == "method" else ("random", "beam", "both", "reach")
+            allowed = ("replace", "beam") if key == "method" else INIT_CHOICES
             if v not in allowed:
                 octx.fail(f"'{key}' must be one of {allowed}, got {v!r}")
             opt[key] = v

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["ActorSpec", "LocationSpec", "PathSpec", "CollisionSpec", "FrameSpec", "LengthSpec",
-           "SpeedSpec", "AnimationSpec", "OPTIMIZER_DEFAULTS"]
+           "SpeedSpec", "AnimationSpec", "OPTIMIZER_DEFAULTS", "INIT_CHOICES"]
 
 
 @dataclass(frozen=True)
@@ -146,10 +146,15 @@ class SpeedSpec:
     id: object = None
 
 
+#: the optimizer's starts (``"init"``), the default first
+INIT_CHOICES = ("auto", "both", "beam", "random", "reach")
+
 OPTIMIZER_DEFAULTS = {
     "method": "replace",      # or "beam"
-    "init": "both",           # "beam", "random", "both" (optimize from each, keep the better), or
-                              # "reach" (beam, with each path walked by core.search.reach.reach_search)
+    "init": "auto",           # "beam", "random", "both" (optimize from each, keep the better),
+                              # "reach" (beam, with each path walked by core.search.reach.reach_search),
+                              # or "auto": "reach" under a time limit or tries when some actor has a
+                              # path it can walk, else "both" (a converged solve walks unmet paths)
     "n_nearest": 200,         # N, the size of F(i) and B(i)
     "patience": 3000,         # failed tries in a row (per actor) that end the search
     "max_iterations": None,   # tries in all

@@ -213,7 +213,7 @@ def test_panel_draws_the_library_list_and_the_running_jobs_progress(addon):
     (tl,) = [c for c in log if c[0] == "template_list"]
     assert tl[1][0] == "VSPRITES_UL_libraries"
     assert tl[1][2] == settings and tl[1][3] == "libraries" and tl[1][5] == "active_library"
-    assert not [c for c in log if c[0] in ("progress", "box")], "no job is running"
+    assert not [c for c in log if c[0] == "progress" or c[2].get("text") == "Esc cancels"], "no job is running"
     for method, args, _ in log:
         if method == "operator":
             assert hasattr(bpy.types, args[0].split(".")[0].upper() + "_OT_" + args[0].split(".")[1])

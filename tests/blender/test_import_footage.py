@@ -4,6 +4,7 @@ import importlib
 import os
 
 import bpy
+import numpy as np
 import pytest
 
 from motion_library import write_tiny_library
@@ -160,3 +161,45 @@ def test_summary_notes_name_the_blender_option(addon):
     assert options.CLI_CLEAN_PLATE in note
     said = words(note)
     assert "Clean Plate" in said and "--clean-plate" not in said
+
+
+def test_oblique_footage_imports_flat_under_its_camera_and_says_how_to_calibrate(addon, clip, tmp_path):
+    # The synthetic clip is seen by an elevated, tilted camera (issue 22, item 3): imported with the
+    # defaults it is read as oblique, not top-down; no turned copies; the warning in Blender's words.
+    import json
+
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    op = bpy.ops.video_sprites.import_footage
+    assert op.get_rna_type().properties["turns"].default == "auto"
+    libdir = tmp_path / "libs"
+    assert op(filepath=str(clip), library_dir=str(libdir), mirror=False) == {"FINISHED"}
+    item = bpy.context.scene.video_sprites.libraries[0]
+    with open(os.path.join(bpy.path.abspath(item.path), "manifest.json"), encoding="utf-8") as fh:
+        manifest = json.load(fh)
+    cm = manifest["camera_model"]
+    assert cm["model"] == "oblique" and manifest["turns"] == 1 and item.count == manifest["count_original"]
+    said = importlib.import_module(addon.__name__ + ".operators.import_footage").blender_words(cm["warning"])
+    assert "sizes and speeds are unknown" in said
+    assert "Calibrate From Markers or Calibrate From Camera, in the Video Sprites sidebar's Calibration box" in said
+    assert "--camera" not in said and "calibrate --points" not in said
+    # asking for turns is refused in Blender's words, and nothing is written
+    with pytest.raises(RuntimeError, match="stands upright") as err:
+        op(filepath=str(clip), library_dir=str(tmp_path / "turned"), turns="4")
+    assert "set Turns to Auto or None" in str(err.value) and "--turns" not in str(err.value)
+    assert not (tmp_path / "turned").exists()
+    # Footage Camera: straight down over the picture, so the library's ground points land on its pixels
+    scene = bpy.context.scene
+    assert bpy.ops.video_sprites.camera_from_file(from_library=True) == {"FINISHED"}
+    cam = scene.camera
+    assert cam.data.type == "ORTHO" and cam["video_sprites_model"] == "oblique"
+    core = importlib.import_module(addon.__name__ + ".core.extraction.camera").Camera.from_json(manifest["camera"])
+    lib = importlib.import_module(addon.__name__ + ".core.io.library").load_library(item.path)
+    w, h = core.image_size
+    for g in np.asarray(lib.ground)[:: max(len(lib) // 5, 1)]:
+        q = world_to_camera_view(scene, cam, Vector((float(g[0]), float(g[1]), 0.0)))
+        px = np.array([q.x * w - 0.5, (1.0 - q.y) * h - 0.5])
+        np.testing.assert_allclose(px, core.project(np.array([g[0], g[1], 0.0])), atol=1e-3)
+    actors = importlib.import_module(addon.__name__ + ".scene.actors")
+    assert actors.library_lies_flat(lib)

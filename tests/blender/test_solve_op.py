@@ -17,7 +17,7 @@ import pytest
 
 import bpy
 
-from motion_library import WALK_SPEED
+from motion_library import WALK_SPEED, make_tiny_library
 
 pytestmark = pytest.mark.slow
 
@@ -233,3 +233,47 @@ def test_live_solve_moves_the_actor_and_esc_keeps_the_best_so_far(addon, motion_
     # the best of the whole history, not merely no worse than the start
     assert sol["total_cost"] == pytest.approx(min(h[2] for h in sol["history"]), rel=1e-9)
     assert sol["total_cost"] < sol["history"][0][2]
+
+
+def test_a_refused_solve_leaves_the_last_costs_marked_as_before_it(addon, motion_library, tmp_path):
+    scene = _setup(addon, motion_library, patience=60)
+    settings = scene.video_sprites
+    panel, solve = _mod(addon, "panels.solve_panel"), _mod(addon, "scene.solve")
+    motion = settings.libraries[settings.active_library].name
+    obj = _actor(addon, "walker", (0.0, 0.0), frames=(1, 60))
+    # 2.5 m round in 60 frames, faster than the footage walks: solved, the path unmet
+    assert bpy.ops.video_sprites.add_path(shape="CIRCLE", size=0.4) == {"FINISHED"}
+    # New Path gave the actor the frames the footage's usual walk takes over the circle; kept to 60 here
+    assert obj.video_sprites_actor.max_length > 60
+    obj.video_sprites_actor.max_length = 0
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    path = {c.kind: c for c in settings.costs}["path"]
+    # the row says what would help, in the panels' words
+    assert path.unmet and "the actor's Max Length of about" in path.reason, path.reason
+    assert "a slower path" in path.reason and "max_length" not in path.reason, path.reason
+    assert panel.costs_heading(settings)[0][0].startswith("Total cost")
+    rows = [(c.name, c.cost) for c in settings.costs]
+
+    # The same actor on a library whose walks end within 10 frames: refused before any result.
+    tiny = make_tiny_library(str(tmp_path / "tiny"), [])
+    obj.video_sprites_actor.library = _mod(addon, "scene.libraries").add_library(scene, tiny.path).name
+    with pytest.raises(RuntimeError, match="beam search found no sequence of 60 frames or more"):
+        bpy.ops.video_sprites.solve()
+    error = bpy.context.window_manager.video_sprites_job.error
+    # what to shorten or relax, named as the Sprite Actor and Find Transitions panels name it
+    assert "shorten the actor's frame range (Start to End) to " in error, error
+    assert "Find Transitions again with a lower Strictness" in error and "--strictness" not in error, error
+    # the last solve's rows stay, headed as that solve's and greyed, not as the scene's costs now
+    assert [(c.name, c.cost) for c in settings.costs] == rows
+    assert settings.solve_stopped.startswith(solve.REFUSED)
+    head = [text for text, _ in panel.costs_heading(settings)]
+    assert head[0].startswith("From the last solve (total "), head
+    said = " ".join(head)
+    assert "before this Solve was refused: " in said and "beam search found no sequence" in said, head
+    assert not any(t.startswith("Total cost") for t in head)
+    # a solve that goes through makes its rows the current ones again
+    obj.video_sprites_actor.library = motion
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}
+    assert not settings.solve_stopped.startswith(solve.REFUSED)
+    assert panel.costs_heading(settings)[0][0].startswith("Total cost")
+

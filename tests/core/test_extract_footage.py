@@ -37,7 +37,7 @@ def test_green_screen_keys_clean_with_soft_edge(tmp_path):
 
 @pytest.mark.slow
 def test_mouse_by_background_subtraction(tmp_path):
-    res = extract(clip("openfield_mouse.mp4"), str(tmp_path / "mouse"), options=ExtractOptions(stop=300))
+    res = extract(clip("openfield_mouse.mp4"), str(tmp_path / "mouse"), options=ExtractOptions(stop=300, turns=1))
     assert res.key == "difference"
     lib = load_library(tmp_path / "mouse")
     # the mouse is visible in every frame of this range: one sprite each
@@ -50,7 +50,7 @@ def test_mouse_by_background_subtraction(tmp_path):
 
 @pytest.mark.slow
 def test_two_flies_tracked_into_two_libraries(tmp_path):
-    res = extract(clip("fly_pair.mp4"), str(tmp_path / "fly"), options=ExtractOptions(subjects=2, stop=300))
+    res = extract(clip("fly_pair.mp4"), str(tmp_path / "fly"), options=ExtractOptions(subjects=2, stop=300, turns=1))
     assert res.key == "difference"
     libs = [load_library(p) for p in res.libraries]
     assert [os.path.basename(p) for p in res.libraries] == ["fly_1", "fly_2"]

@@ -47,7 +47,9 @@ def static_clip(tmp_path_factory):
 def static_lib(static_clip, tmp_path_factory):
     folder, truth = static_clip
     dest = tmp_path_factory.mktemp("static_lib") / "lib"
-    res = extract(str(folder), str(dest), options=ExtractOptions(known_length=0.40, between=ARENA))
+    # no turned copies (the default "auto" makes quarter turns from above): one sprite per frame, to
+    # compare with the truth
+    res = extract(str(folder), str(dest), options=ExtractOptions(known_length=0.40, between=ARENA, turns=1))
     return load_library(dest), res, truth
 
 
@@ -121,7 +123,7 @@ def test_manifest_names_the_camera_model(static_lib):
 
 def test_without_a_scale_the_summary_says_it_was_assumed(static_clip, tmp_path):
     folder, _ = static_clip
-    res = extract(str(folder), str(tmp_path / "lib"), options=ExtractOptions(stop=30))
+    res = extract(str(folder), str(tmp_path / "lib"), options=ExtractOptions(stop=30, turns=1))
     assert res.camera_model["metres_per_pixel"] == 0.001
     assert "assumed" in res.camera_line()
 
@@ -181,7 +183,8 @@ def test_top_down_clip_is_not_taken_for_a_side_view(static_lib):
 def test_panning_camera_registered_within_the_static_accuracy(static_lib, pan_clip, tmp_path):
     s_lib, _, s_truth = static_lib
     folder, truth = pan_clip
-    res = extract(str(folder), str(tmp_path / "lib"), options=ExtractOptions(known_length=0.40, between=ARENA))
+    res = extract(str(folder), str(tmp_path / "lib"), options=ExtractOptions(known_length=0.40, between=ARENA,
+                                                                               turns=1))
     reg = res.camera_model["registered"]
     assert reg and reg["frames"] == 90
     np.testing.assert_allclose(reg["extent_px"], [1.5 * 89, 0.5 * 89], atol=1.0)
@@ -205,7 +208,7 @@ def test_panning_camera_registered_within_the_static_accuracy(static_lib, pan_cl
 def test_panning_camera_unregistered_is_said_and_wrong(pan_clip, tmp_path):
     folder, truth = pan_clip
     res = extract(str(folder), str(tmp_path / "lib"), options=ExtractOptions(known_length=0.40, between=ARENA,
-                                                                               register="off"))
+                                                                               register="off", turns=1))
     assert res.camera_model["moving"] and not res.camera_model["registered"]
     assert "positions follow the camera" in res.camera_line()
     err = _errors_mm(load_library(tmp_path / "lib"), truth)
@@ -215,7 +218,7 @@ def test_panning_camera_unregistered_is_said_and_wrong(pan_clip, tmp_path):
 @pytest.mark.slow
 def test_still_subject_under_a_panning_camera_gets_a_still_track(tmp_path):
     _write(tmp_path / "clip", frames=60, metres_per_pixel=MPP, pan=(1.0, 0.5), still=True)
-    res = extract(str(tmp_path / "clip"), str(tmp_path / "lib"), options=ExtractOptions(register="on"))
+    res = extract(str(tmp_path / "clip"), str(tmp_path / "lib"), options=ExtractOptions(register="on", turns=1))
     lib = load_library(tmp_path / "lib")
     g = np.asarray(lib.ground) / 0.001  # pixels of the first frame
     assert len(lib) >= 55
@@ -267,7 +270,7 @@ def test_green_screen_side_view(tmp_path):
     auto = extract(path, str(tmp_path / "auto"), options=ExtractOptions(stop=40))
     assert auto.camera_model["model"] == "side"
     # the top-down reading (before this issue) turns bobbing into motion over the floor
-    top = extract(path, str(tmp_path / "top"), options=ExtractOptions(camera_model="topdown"))
+    top = extract(path, str(tmp_path / "top"), options=ExtractOptions(camera_model="topdown", turns=1))
     lt = load_library(tmp_path / "top")
     dt = np.asarray(lt.displacement)[np.asarray(lt.successor) >= 0]
     assert top.camera_model["model"] == "topdown" and dt[:, 1].std() > dt[:, 0].std()
@@ -277,7 +280,7 @@ def test_green_screen_side_view(tmp_path):
 @pytest.mark.footage
 def test_fly_pair_registered_to_the_floor(tmp_path):
     path = _clip("fly_pair.mp4")
-    res = extract(path, str(tmp_path / "fly"), options=ExtractOptions(subjects=2, stop=600, smooth=0))
+    res = extract(path, str(tmp_path / "fly"), options=ExtractOptions(subjects=2, stop=600, smooth=0, turns=1))
     reg = res.camera_model["registered"]
     assert reg and max(reg["extent_px"]) > 300
     assert "registered to the moving background" in res.camera_line()
@@ -366,7 +369,7 @@ def test_quarter_turns_give_every_heading_from_above(static_clip, tmp_path):
 
 
 def test_turns_refuse_a_side_view_and_write_nothing(tmp_path):
-    with pytest.raises(VideoSpritesError, match="turns must be 1"):
+    with pytest.raises(VideoSpritesError, match="turns must be auto, 1"):
         ExtractOptions(turns=3).validate()
     with pytest.raises(VideoSpritesError, match="side view"):
         ExtractOptions(turns=4, camera_model="side").validate()

@@ -148,7 +148,7 @@ def sprite_ratios(path, folder, frames_used=300, count=100):
     from core.io.library import load_library
     frames = read_frames(path)[:frames_used]
     dest = os.path.join(str(folder), "mouse")
-    res = extract(path, dest, options=ExtractOptions(stop=frames_used))
+    res = extract(path, dest, options=ExtractOptions(stop=frames_used, turns=1))
     lib = load_library(dest)
     plate = cv2.imread(os.path.join(dest, "background.png")).astype(np.float32).mean(axis=-1)
     scale = (res.raster["metres_per_pixel"] / res.camera_model["metres_per_pixel"]) ** 2

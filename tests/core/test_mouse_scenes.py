@@ -25,7 +25,7 @@ def lib(tmp_path_factory):
     from core.extraction.extract import ExtractOptions, extract
     from core.io.library import load_library
     from core.transitions.find import find_transitions
-    res = extract(path, str(tmp_path_factory.mktemp("mouse") / "lib"), options=ExtractOptions(mirror=True))
+    res = extract(path, str(tmp_path_factory.mktemp("mouse") / "lib"), options=ExtractOptions(mirror=True, turns=1))
     find_transitions(res.libraries[0])
     return load_library(res.libraries[0])
 

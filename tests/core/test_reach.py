@@ -91,11 +91,11 @@ def test_solve_from_the_reach_start(lib):
 
 @pytest.mark.slow
 def test_a_path_left_unwalked_gets_a_reach_start(lib):
-    # A 30-frame start and a tiny patience: the default starts stop long before the circle's
-    # end, so the solve walks the path with the reach search from the best so far.
+    # A 30-frame start and a tiny patience: the beam and random starts ("both") stop long before
+    # the circle's end, so the solve walks the path with the reach search from the best so far.
     data = _circle_spec(frames=30)
     data["actors"][0].update(min_length=30, max_length=900)
-    res, sol = solve_scene(data, lib, patience=5, init_width=1, reach_width=50)
+    res, sol = solve_scene(data, lib, patience=5, init_width=1, reach_width=50, init="both")
     runs = res.stats["runs"]
     assert [r["init"] for r in runs[:3]] == ["beam", "random", "reach"], runs
     assert min(r["total"] for r in runs[:2]) > runs[2]["total"] == res.stats["total"]

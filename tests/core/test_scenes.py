@@ -54,7 +54,8 @@ def test_c_crossing_actors_keep_their_distance(lib):
 
 
 def test_d_path_then_frame_constraint(lib):
-    # The default start ("both"): beam search alone stands on tagged sprites from the start.
+    # The default start ("auto", here "both": a path with a window is no reach start's): beam
+    # search alone stands on tagged sprites from the start.
     spec = scene_d()
     res, sol = solve_scene(spec, lib, patience=300)
     frame = solution_cost(sol, "frame")

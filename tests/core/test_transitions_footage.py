@@ -114,7 +114,8 @@ def test_slow_mouse_keeps_transitions_without_sliding_freezes(tmp_path):
     # The first 600 frames of the mouse, mirrored. Before issue 13: 35% of the
     # sprites had no transition and 12% of those kept were moving repeats.
     from core.extraction.extract import ExtractOptions, extract
-    res = extract(clip("openfield_mouse.mp4"), str(tmp_path / "mouse"), options=ExtractOptions(stop=600, mirror=True))
+    res = extract(clip("openfield_mouse.mp4"), str(tmp_path / "mouse"),
+                  options=ExtractOptions(stop=600, mirror=True, turns=1))
     lib = load_library(res.libraries[0])
     found = find_transitions(lib, write=False)
     none, moving_repeats = slow_figures(lib, found.costs)
