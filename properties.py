@@ -76,6 +76,8 @@ CONSTRAINT_KINDS = (
     ("POSE", "Pose", "Show sprites of a tag group over a window (eq. 10)", "ARMATURE_DATA", 4),
     ("LENGTH", "Length", "Penalize sequences shorter than a minimum", "TIME", 5),
     ("SPEED", "Speed", "Prefer fast sprites", "FORCE_FORCE", 6),
+    ("HOLD", "Hold", "Stay within a radius of where the actor is over a window, playing sprites that move little",
+     "PINNED", 7),
 )
 
 
@@ -138,11 +140,17 @@ class VSPRITES_PG_constraint(bpy.types.PropertyGroup):
         ("WORLD", "World", "The offset is in world X and Y"),
         ("HEADING", "Heading", "X ahead of the leader, Y to its left"),
     ))
+    in_step: BoolProperty(name="In Step", default=False,
+                          description="Copy the leader's sprites frame for frame (walk in step); off, a follower "
+                          "that copies its leader starts half a second in, out of step")
     # POSE
     tag: StringProperty(name="Tag", description="Tag group of the actor's library")
     min_fraction: FloatProperty(name="Min Fraction", default=0.9, min=0.0, max=1.0, subtype="FACTOR")
     # LENGTH
     min_length: IntProperty(name="Min Length", default=100, min=1, description="Frames")
+    # HOLD
+    radius: FloatProperty(name="Radius", default=0.05, min=0.001, soft_max=1.0, unit="LENGTH",
+                          description="How far the actor may move from where it is when the window opens")
     # SPEED
     reference_speed: FloatProperty(name="Reference Speed", default=0.0, min=0.0, unit="VELOCITY",
                                    description="Speed that costs nothing; 0 takes the library's fast sprites")

@@ -6,7 +6,9 @@ Improvements come back a few times a second and are keyed onto the actors at
 once, so they walk their current best tracks while the solve goes on. Esc
 stops and keeps the best so far. The finished solve is one undo step and is
 stored in the .blend (text, keys, cost rows, convergence picture), so
-reopening the file shows it. A solve refused before any result (an
+reopening the file shows it; with it go the pieces of the spec it solved
+(:func:`scene.solve.spec_parts`), so ``animate`` on the saved file does not
+solve it again while the scene is unchanged. A solve refused before any result (an
 impossible length, a library without transitions, ...) leaves the last
 solve's keys and rows, marked as that solve's (:func:`scene.solve.mark_refused`).
 """

@@ -109,6 +109,7 @@ def _draw_fields(layout, context, row):
         layout.prop(row, "leader")
         layout.prop(row, "offset")
         layout.prop(row, "offset_frame", expand=True)
+        layout.prop(row, "in_step")
         layout.prop(row, "strength")
         layout.prop(row, "tolerance")
     elif kind == "POSE":
@@ -121,7 +122,10 @@ def _draw_fields(layout, context, row):
     elif kind == "SPEED":
         layout.prop(row, "strength")
         layout.prop(row, "reference_speed")
-    if kind in {"PATH", "LOCATION", "FOLLOW", "POSE"} and not (kind == "LOCATION" and row.target_mode == "POINT"):
+    elif kind == "HOLD":
+        layout.prop(row, "radius")
+        layout.prop(row, "strength")
+    if kind in {"PATH", "LOCATION", "FOLLOW", "POSE", "HOLD"} and not (kind == "LOCATION" and row.target_mode == "POINT"):
         _draw_window(layout, context, row)
 
 

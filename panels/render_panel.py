@@ -2,6 +2,8 @@
 
 ``draw()`` only reads: the bake state comes from :func:`scene.bake.bake_state`
 (cheap: a text parse and a few ``isfile`` calls), the plate from the compositor.
+The Render box's Engine, Samples and frame range (the scene's Start to End)
+are what Render Animation and the command line's ``animate`` render with.
 """
 
 import os
@@ -74,6 +76,8 @@ class VSPRITES_PT_render(bpy.types.Panel):
         col.prop(settings, "render_engine")
         col.prop(settings, "render_samples")
         col.prop(scene.render, "resolution_percentage", text="Resolution %")
+        # The one frame-range rule, shared with animate's default (--frames overrides it there).
+        col.label(text=f"Frames {scene.frame_start}-{scene.frame_end} (the scene's Start to End)", icon="TIME")
         col.prop(settings, "render_output")
         row = box.row(align=True)
         row.operator("video_sprites.render_animation", icon="RENDER_ANIMATION").movie = False

@@ -25,11 +25,14 @@ from ..core.pictures.plot import convergence_plot
 from . import actors, keyframes, preview
 from .images import rgba_to_image
 
-__all__ = ["apply_tracks", "store_solution", "stored_solution", "clear_solution", "SOLUTION_TEXT",
-           "CONVERGENCE_IMAGE"]
+__all__ = ["apply_tracks", "store_solution", "stored_solution", "stored_spec_parts", "clear_solution",
+           "SOLUTION_TEXT", "CONVERGENCE_IMAGE", "SPEC_PARTS_PROP"]
 
 SOLUTION_TEXT = "VS Solution"
 CONVERGENCE_IMAGE = "VS Convergence"
+#: custom property of the solution's Text datablock: the pieces of the spec it was solved for
+#: (``scene.solve.spec_parts``, JSON), so that ``animate`` can tell a current solution from a stale one
+SPEC_PARTS_PROP = "video_sprites_spec_parts"
 
 
 def _checked(track):
@@ -161,7 +164,7 @@ def _changed():
     generation += 1
 
 
-def store_solution(scene, solution, sources=None):
+def store_solution(scene, solution, sources=None, spec_parts=None):
     """Keep ``solution`` in the .blend: JSON text, cost rows, convergence plot.
 
     Parameters
@@ -171,6 +174,10 @@ def store_solution(scene, solution, sources=None):
     sources : dict, optional
         Constraint id -> ``(object name, constraint name, kind)`` (from
         ``spec_from_scene``), naming the cost rows after the constraints in the UI.
+    spec_parts : dict, optional
+        The pieces of the spec it solves (``scene.solve.spec_parts``), kept on
+        the text; without them (a solution loaded from a file) the solution
+        never counts as current for the scene (:func:`stored_spec_parts`).
 
     Returns
     -------
@@ -187,6 +194,10 @@ def store_solution(scene, solution, sources=None):
     if text is None:
         text = bpy.data.texts.new(name)
     text.from_string(text_json)
+    if spec_parts is not None:
+        text[SPEC_PARTS_PROP] = json.dumps(spec_parts, sort_keys=True)
+    elif SPEC_PARTS_PROP in text:
+        del text[SPEC_PARTS_PROP]  # the old pieces describe the old solution, not this one
     settings.solution_text = text.name
     _store_costs(settings, data.get("costs", ()), sources)
     total = data.get("total_cost")
@@ -215,6 +226,24 @@ def stored_solution(scene):
     except ValueError as err:
         raise VideoSpritesError(f"the stored solution (text {text.name!r}) is not valid JSON: {err}") from None
     return Solution.from_dict(data, source=f"text {text.name!r}")
+
+
+def stored_spec_parts(scene):
+    """The spec pieces stored with the scene's solution (:func:`store_solution`), or None.
+
+    None when there is no stored solution, or it was stored without them
+    (loaded from a file, or solved by a version of the add-on that did not
+    keep them), or they do not read (edited by hand).
+    """
+    name = scene.video_sprites.solution_text
+    text = bpy.data.texts.get(name) if name else None
+    if text is None or SPEC_PARTS_PROP not in text:
+        return None
+    try:
+        parts = json.loads(str(text[SPEC_PARTS_PROP]))
+    except ValueError:
+        return None
+    return parts if isinstance(parts, dict) else None
 
 
 def clear_solution(scene, objects=None):

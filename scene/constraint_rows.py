@@ -30,6 +30,8 @@ _DEFAULTS = {
     "POSE": {"strength": 5.0},
     "LENGTH": {"strength": 2.0},
     "SPEED": {"strength": 0.05},
+    # A hold is over frames of its own ("hold 3 s, then walk the path"): a range, not the whole actor.
+    "HOLD": {"strength": 1000.0, "radius": 0.05, "window_mode": "RANGE"},
 }
 
 

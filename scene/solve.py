@@ -19,6 +19,9 @@ runs them in a row, headless.
 """
 
 import dataclasses
+import hashlib
+import json
+import os
 from dataclasses import dataclass, field
 
 from ..core.costs.levers import LEVERS
@@ -28,7 +31,7 @@ from ..core.spec.resolve import resolve_spec
 from . import actors, apply_solution, bake, libraries, preview, spec_from_scene
 
 __all__ = ["SolvePlan", "plan_solve", "run_solve", "apply_solve", "LiveView", "IMAGES_PER_TICK", "blender_words",
-           "mark_refused", "REFUSED"]
+           "mark_refused", "REFUSED", "spec_parts", "parts_digest", "stale_reason"]
 
 #: preview images a live update rewrites at once (about 4 ms at 128 x 128); the rest follow on the next
 #: timer ticks, so one update of a crowd of 64 stays within the viewport's 20 ms
@@ -103,6 +106,8 @@ class SolvePlan:
     Attributes
     ----------
     spec : core.spec.types.AnimationSpec
+        ``parts`` (below) are the spec's pieces hashed, to compare with the
+        stored solution's (:func:`stale_reason`).
     libraries : list of core.io.library.Library
         The libraries the spec's actors' indices refer to, open.
     paths : list of str
@@ -122,6 +127,13 @@ class SolvePlan:
     objects: tuple
     sources: dict = field(default_factory=dict)
     warnings: tuple = ()
+    #: :func:`spec_parts` of the spec the scene made, stored with the solution to tell whether it is current
+    parts: dict = field(default_factory=dict)
+
+    @property
+    def digest(self):
+        """:func:`parts_digest` of :attr:`parts`."""
+        return parts_digest(self.parts)
 
 
 def plan_solve(scene, depsgraph=None, selected_only=False, seed=None, time_limit=None):
@@ -164,7 +176,130 @@ def plan_solve(scene, depsgraph=None, selected_only=False, seed=None, time_limit
             opened[path] = libraries.open_library(path)
     resolved = resolve_spec(made.data, cache=opened)
     return SolvePlan(resolved.spec, resolved.libraries, resolved.paths, made.objects, made.sources,
-                     made.warnings)
+                     made.warnings, spec_parts(made.data))
+
+
+#: significant digits floats keep in :func:`spec_parts`: far below a millimetre, above float noise
+_DIGITS = 9
+#: a library's files whose contents count as part of the spec (the sprites' identity, tags, transitions)
+_LIBRARY_FILES = ("manifest.json", "tags.json", os.path.join("transitions", "transitions.json"))
+
+
+def _canonical(value):
+    """``value`` with floats rounded to :data:`_DIGITS` digits and tuples as lists, for a stable JSON."""
+    if isinstance(value, float):
+        return float(f"{value:.{_DIGITS}g}")
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy scalars and arrays
+        return _canonical(value.tolist())
+    return value
+
+
+def _hash(value):
+    text = json.dumps(_canonical(value), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+def _library_hash(path):
+    """The library's small descriptive files hashed: re-extracted, retagged or new transitions change it."""
+    h = hashlib.sha256(os.path.normcase(os.path.normpath(path)).encode("utf-8"))
+    for name in _LIBRARY_FILES:
+        try:
+            with open(os.path.join(path, name), "rb") as fh:
+                h.update(name.encode() + b"\0" + fh.read() + b"\0")
+        except OSError:
+            h.update(name.encode() + b"\0-\0")
+    return h.hexdigest()[:16]
+
+
+def spec_parts(data):
+    """The spec dict ``data`` (from ``spec_from_scene``) in named, hashed pieces.
+
+    A stored solution is current when the spec the scene makes now has the
+    same pieces; which pieces differ say what changed. The seed and the
+    optimizer settings are kept as values (they are short and a message can
+    quote them); actors, constraints and libraries as hashes.
+
+    Returns
+    -------
+    dict
+        ``{"seed": int, "optimizer": dict, "timing": str, "actor <name>": str, "constraint <id>": str,
+        "library <path>": str}``
+    """
+    parts = {"seed": data.get("seed"), "optimizer": _canonical(data.get("optimizer") or {}),
+             "timing": _hash([data.get("time_unit"), data.get("fps")])}
+    for actor in data.get("actors", ()):
+        parts[f"actor {actor['name']}"] = _hash(actor)
+        lib = actor.get("library")
+        if isinstance(lib, str):
+            parts[f"library {lib}"] = _library_hash(lib)
+    for k, con in enumerate(data.get("constraints", ())):
+        parts[f"constraint {con.get('id', k)}"] = _hash(con)
+    return parts
+
+
+def parts_digest(parts):
+    """One hash of :func:`spec_parts`' pieces (the whole spec)."""
+    return _hash(parts)
+
+
+def _part_words(key, sources):
+    kind, _, name = key.partition(" ")
+    if kind == "actor":
+        return f"actor {name!r} (its start, frames, library or settings)"
+    if kind == "constraint":
+        src = sources.get(name)
+        return f"constraint {src[1]!r} of actor {src[0]!r}" if src else f"constraint {name!r}"
+    if kind == "library":
+        return f"library {name}"
+    if kind == "timing":
+        return "the scene's frame rate"
+    return key
+
+
+def stale_reason(stored, parts, sources=None, objects=()):
+    """None when the stored solution is current for a plan; else what changed, in a line.
+
+    Parameters
+    ----------
+    stored : dict or None
+        The pieces stored with the solution (:func:`.apply_solution.stored_spec_parts`);
+        None: no solution, or one stored without them (loaded from a file).
+    parts : dict
+        :func:`spec_parts` of the spec the scene makes now.
+    sources : dict, optional
+        Constraint id -> ``(object, constraint name, kind)``, to name constraints as rows.
+    objects : sequence of bpy.types.Object
+        The plan's actors: each must still carry the solved keys.
+    """
+    sources = sources or {}
+    if stored is None:
+        return "no stored solution made from this scene (none yet, or one loaded from a file)"
+    for obj in objects:
+        if not obj.video_sprites_actor.solved:
+            return f"actor {obj.name!r} has no solved keys"
+    changed = []
+    if stored.get("seed") != parts.get("seed"):
+        changed.append(f"the Seed ({stored.get('seed')} -> {parts.get('seed')})")
+    if stored.get("optimizer") != parts.get("optimizer"):
+        changed.append(f"the optimizer settings ({json.dumps(stored.get('optimizer'), sort_keys=True)} -> "
+                       f"{json.dumps(parts.get('optimizer'), sort_keys=True)})")
+    for key in sorted(set(stored) | set(parts)):
+        if key in ("seed", "optimizer") or stored.get(key) == parts.get(key):
+            continue
+        what = _part_words(key, sources)
+        if key not in stored:
+            changed.append(f"{what} was added")
+        elif key not in parts:
+            changed.append(f"{what} was removed")
+        else:
+            changed.append(f"{what} changed")
+    if not changed:
+        return None
+    return "since the last solve: " + "; ".join(changed)
 
 
 def run_solve(plan, progress=None, cancel=None, on_snapshot=None, keep_best_on_cancel=False, words=blender_words):
@@ -223,7 +358,8 @@ def apply_solve(scene, plan, solution):
     """
     bake.unbake(scene, _plan_objects(scene, plan))
     keyed = apply_solution.apply_tracks(scene, solution.actors)
-    apply_solution.store_solution(scene, solution, plan.sources)
+    # The spec's pieces go with the solution: animate skips the solve while the scene still makes them.
+    apply_solution.store_solution(scene, solution, plan.sources, spec_parts=plan.parts or None)
     return keyed
 
 

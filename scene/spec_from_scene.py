@@ -413,6 +413,8 @@ def _constraint(scene, obj, con, fps, span, lib, item, frames):
         entry = dict(base, type="location", relative_to=leader.name,
                      offset=[float(con.offset[0]), float(con.offset[1])], offset_frame=con.offset_frame.lower(),
                      strength=con.strength, tolerance=con.tolerance)
+        if con.in_step:
+            entry["in_step"] = True
         window = _window(scene, obj, con, fps, span)
         if window:
             entry["window"] = window
@@ -429,6 +431,10 @@ def _constraint(scene, obj, con, fps, span, lib, item, frames):
             entry["window"] = window
     elif kind == "LENGTH":
         entry = dict(base, type="length", min_length=int(con.min_length), strength=con.strength)
+    elif kind == "HOLD":
+        # The whole actor when no window is chosen: stand where it starts.
+        window = _window(scene, obj, con, fps, span) or [int(span[0]), int(span[1])]
+        entry = dict(base, type="hold", window=window, radius=con.radius, strength=con.strength)
     elif kind == "SPEED":
         entry = dict(base, type="speed", strength=con.strength)
         if con.reference_speed > 0:

@@ -1,4 +1,4 @@
-"""``animate SCENE.blend``: solve every sprite actor, bake, save, and optionally render.
+"""``animate SCENE.blend``: solve every sprite actor (unless solved already), bake, save, and optionally render.
 
 The headless path from an authored scene to pictures, for a terminal or a
 render farm. Two ways in, one handler::
@@ -21,6 +21,21 @@ unless the scene says otherwise), save (a copy written next to the .blend,
 then renamed over it), and with ``--render`` the frames (PNG), an MP4 and a
 contact sheet.
 
+The solve is skipped when the stored solution is current: it was solved (by
+Solve in the sidebar or by ``animate``) for the very spec the scene makes now,
+seed and optimizer settings included (:func:`scene.solve.stale_reason`
+compares the pieces stored with it). Moving a path curve, an actor or a
+target, changing a constraint, the Seed, Time Limit or Patience, or the
+library's transitions makes it solve again. ``--solve`` always solves;
+``--no-solve`` never does and fails, naming what changed, when the stored
+solution is not current. With no solve and the bake up to date, bake and save
+are skipped too: the .blend is left as it was.
+
+The render uses what the sidebar's *Bake and Render* panel shows: its Engine
+and Samples, and the scene's frame range (Start to End, as the panel's Render
+Animation renders it), unless ``--engine``/``--samples``/``--frames`` say
+otherwise; the render line says which were used and where they came from.
+
 Nothing is lost on the way: bad input is found before the solve where it can
 be (the file, the output folder, the bake folder, the camera), and is one
 line and a non-zero exit. The .blend is replaced only by a complete copy,
@@ -42,8 +57,9 @@ from ...core.io.atomic import make_temp, probe_writable
 
 __all__ = ["HELP", "add_arguments", "run", "animate", "AnimateReport", "parse_frames"]
 
-HELP = ("solve every sprite actor of a .blend, bake the sprites into its Bake Folder (//sprites unless the scene "
-        "sets another), save it, and optionally render frames and an MP4")
+HELP = ("solve every sprite actor of a .blend (unless its stored solution is current), bake the sprites into its "
+        "Bake Folder (//sprites unless the scene sets another), save it, and optionally render frames and an MP4 "
+        "with the Render panel's settings")
 
 #: subfolders and files written under ``--render OUT_DIR``
 FRAMES_DIR = "frames"
@@ -51,6 +67,8 @@ MOVIE_NAME = "animation.mp4"
 SHEET_NAME = "contact_sheet.png"
 #: frames on the contact sheet, at most (4 rows of 4)
 SHEET_FRAMES = 16
+#: the engines in the Render panel's words
+_ENGINE_WORDS = {"CYCLES": "Cycles", "EEVEE": "EEVEE"}
 
 
 def parse_frames(text):
@@ -81,15 +99,22 @@ def add_arguments(parser):
                         help=f"also render: OUT_DIR/{FRAMES_DIR}/####.png, OUT_DIR/{MOVIE_NAME}, "
                              f"OUT_DIR/{SHEET_NAME}")
     parser.add_argument("--frames", type=_frames_arg, metavar="A-B",
-                        help="frames to render (inclusive; default the scene's range where some actor is on show)")
+                        help="frames to render (inclusive; default the scene's frame range, Start to End, as the "
+                             "Render panel's Render Animation)")
     parser.add_argument("--seed", type=int, default=None, help="random seed (default: the scene's Seed)")
     parser.add_argument("--time-limit", type=float, default=None, metavar="T",
                         help="seconds to optimize (default: the scene's Time Limit; results then depend on "
                              "machine speed)")
     parser.add_argument("--samples", type=int, default=None, metavar="N",
-                        help="render samples (default: the scene's)")
+                        help="render samples (default: the Render panel's Samples)")
     parser.add_argument("--engine", choices=("cycles", "eevee"), default=None,
-                        help="render engine (default: the scene's if it is one of these, else cycles)")
+                        help="render engine (default: the Render panel's Engine, Cycles in a new scene)")
+    when = parser.add_mutually_exclusive_group()
+    when.add_argument("--solve", dest="solve", action="store_const", const=True, default=None,
+                      help="solve even when the stored solution is current (default: solve only when the scene "
+                           "changed since its last solve)")
+    when.add_argument("--no-solve", dest="solve", action="store_const", const=False,
+                      help="never solve; fail, naming what changed, when the stored solution is not current")
     parser.add_argument("--quiet", action="store_true", help="only the stage lines, no progress")
 
 
@@ -104,16 +129,30 @@ class AnimateReport:
     stages : list of (str, float, str)
         ``(stage, seconds, summary)`` in order.
     solution : core.io.solution_file.Solution
+        The solution rendered: the new one, or the stored one when the solve was skipped.
+    solved : bool
+        The solve ran (False: the stored solution was current, or ``--no-solve``).
+    why_solved : str
+        Why it solved or not: what changed since the last solve, ``"--solve"``,
+        or ``"the stored solution is current"``.
     frames : list of str
         Rendered PNGs (empty without rendering).
+    render_settings : dict
+        ``{"engine": "CYCLES", "samples": 16, "frames": (1, 300)}`` as rendered, with
+        ``"from"``: for each, where it came from (the option or the panel).
     movie, sheet : str or None
         The MP4 and the contact sheet.
+    saved : bool
+        The .blend was written.
     """
 
     blend: str
     stages: list = field(default_factory=list)
     solution: object = None
+    solved: bool = False
+    why_solved: str = ""
     frames: list = field(default_factory=list)
+    render_settings: dict = field(default_factory=dict)
     movie: str = None
     sheet: str = None
     saved: bool = False
@@ -209,18 +248,21 @@ def _open(path):
     return bpy.context.scene
 
 
-def _engine_id(scene, engine):
-    """``"CYCLES"`` or ``"EEVEE"`` for configure_render: the option, else the scene's, else Cycles."""
-    if engine:
-        return engine.upper()
-    return "EEVEE" if "EEVEE" in scene.render.engine else "CYCLES"
+def _render_settings(scene, engine, samples, frames):
+    """``(engine id, samples, (first, last), sources)``: the options, else what the Render panel shows.
 
-
-def _scene_samples(scene, engine):
-    if engine == "EEVEE":
-        return int(scene.eevee.taa_render_samples)
-    cycles = getattr(scene, "cycles", None)
-    return int(cycles.samples) if cycles is not None else 16
+    The panel's Engine and Samples (``scene.video_sprites``), not Blender's own
+    render engine (EEVEE in a new file), and the scene's Start to End, which the
+    panel's Render Animation renders too. ``sources`` says where each came from.
+    """
+    settings = scene.video_sprites
+    sources = {"engine": "--engine" if engine else "Render panel",
+               "samples": "--samples" if samples is not None else "Render panel",
+               "frames": "--frames" if frames is not None else "scene Start-End"}
+    engine_id = engine.upper() if engine else str(settings.render_engine)
+    samples = int(samples) if samples is not None else int(settings.render_samples)
+    first, last = frames if frames is not None else (int(scene.frame_start), int(scene.frame_end))
+    return engine_id, samples, (first, last), sources
 
 
 class _Registered:
@@ -289,7 +331,7 @@ def _save(path):
 
 
 def animate(blend=None, render=None, frames=None, seed=None, time_limit=None, samples=None, engine=None,
-            quiet=False, stream=None):
+            quiet=False, stream=None, solve=None):
     """Solve, bake, save and optionally render a scene; see the module docstring.
 
     Parameters
@@ -299,15 +341,21 @@ def animate(blend=None, render=None, frames=None, seed=None, time_limit=None, sa
     render : str, optional
         Output folder; nothing is rendered without it.
     frames : (int, int), optional
-        First and last frame to render (inclusive); default the scene's range.
+        First and last frame to render (inclusive); default the scene's Start to End.
     seed : int, optional
     time_limit : float, optional
+        Override the scene's Seed and Time Limit (they count as part of the
+        spec: a different one makes the stored solution stale).
     samples : int, optional
     engine : {"cycles", "eevee"}, optional
+        Default: the Render panel's Samples and Engine.
     quiet : bool
         No progress lines, only the stage lines.
     stream : file, optional
         Where the stage lines go (stdout).
+    solve : bool, optional
+        True: always solve; False: never (fail when the stored solution is not
+        current); None: solve only when it is not.
 
     Returns
     -------
@@ -316,7 +364,8 @@ def animate(blend=None, render=None, frames=None, seed=None, time_limit=None, sa
     Raises
     ------
     VideoSpritesError
-        Bad input, before anything was written where it could be found first.
+        Bad input, before anything was written where it could be found first;
+        with ``solve=False``, a stored solution that is not current (nothing is written).
     KeyboardInterrupt
         Ctrl-C; the .blend is as it was unless the render stage had begun.
     """
@@ -346,18 +395,20 @@ def animate(blend=None, render=None, frames=None, seed=None, time_limit=None, sa
     log = _Log(report, quiet=quiet, stream=stream)
     try:
         with _Registered():
-            _stages(blend, out, frames, seed, time_limit, samples, engine, log, report)
+            _stages(blend, out, frames, seed, time_limit, samples, engine, log, report, solve)
     except KeyboardInterrupt as err:
         err.stage, err.saved = log.stage, report.saved
         raise
     return report
 
 
-def _stages(blend, out, frames, seed, time_limit, samples, engine, log, report):
+def _stages(blend, out, frames, seed, time_limit, samples, engine, log, report, solve=None):
     import bpy
 
     from ...scene import actors as actor_layer
+    from ...scene import apply_solution
     from ...scene import bake as bake_layer
+    from ...scene import render as render_layer
     from ...scene import solve as solve_layer
 
     log.begin("open", blend)
@@ -377,28 +428,61 @@ def _stages(blend, out, frames, seed, time_limit, samples, engine, log, report):
     log.end(f"scene {scene.name!r}: {len(objs)} actor(s), frames {scene.frame_start}-{scene.frame_end}, "
             f"{scene.render.fps / scene.render.fps_base:g} fps")
 
+    if out is not None:
+        # Checked now rather than after the solve: an engine or sample count the render would refuse.
+        engine_id, _, _, _ = _render_settings(scene, engine, samples, frames)
+        render_layer.engine_id(engine_id)
+
     log.begin("solve", f"{len(objs)} actor(s)")
     # The Solve button's path (scene.solve), headless: every actor, no live preview.
     plan = solve_layer.plan_solve(scene, bpy.context.evaluated_depsgraph_get(), seed=seed, time_limit=time_limit)
     for warning in plan.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    # The scene's settings in the panels' words, the time limit as this command's flag.
-    solution = solve_layer.run_solve(plan, progress=log.progress(),
-                                     words=lambda text: solve_layer.blender_words(text, flags=True))
-    solve_layer.apply_solve(scene, plan, solution)
-    unmet = f", unmet: {'; '.join(solution.unmet)}" if solution.unmet else ", every constraint met"
-    log.end(f"total cost {solution.total_cost:.6g} after {solution.stats.get('iterations', 0)} iterations"
-            f" (seed {solution.seed}){unmet}")
+    try:
+        stale = solve_layer.stale_reason(apply_solution.stored_spec_parts(scene), plan.parts, plan.sources,
+                                         [scene.objects[n] for n in plan.objects if n in scene.objects])
+        stored = apply_solution.stored_solution(scene) if stale is None else None
+    except VideoSpritesError as err:  # a stored solution edited by hand: not current
+        stale, stored = str(err), None
+    if stale is None and stored is None:
+        stale = "no stored solution"
+    if solve is False and stale is not None:
+        _fail(f"{blend}: --no-solve, but the stored solution is not current ({stale}): run animate without "
+              "--no-solve, or Solve in the sidebar and save", blend)
+    if solve is True or stale is not None:
+        report.why_solved = "--solve" if solve is True else stale
+        log.stream.write(f"[solve] solving: {report.why_solved}\n")
+        # The scene's settings in the panels' words, the time limit as this command's flag.
+        solution = solve_layer.run_solve(plan, progress=log.progress(),
+                                         words=lambda text: solve_layer.blender_words(text, flags=True))
+        solve_layer.apply_solve(scene, plan, solution)
+        report.solved = True
+        unmet = f", unmet: {'; '.join(solution.unmet)}" if solution.unmet else ", every constraint met"
+        log.end(f"total cost {solution.total_cost:.6g} after {solution.stats.get('iterations', 0)} iterations"
+                f" (seed {solution.seed}){unmet}")
+    else:
+        solution = stored
+        report.why_solved = "the stored solution is current"
+        early = " (stopped early in the sidebar)" if scene.video_sprites.solve_stopped == "cancelled" else ""
+        log.end(f"skipped: the stored solution is current for the scene{early} (total cost "
+                f"{solution.total_cost:.6g}, seed {solution.seed}); --solve solves again")
     report.solution = solution
 
     log.begin("bake", f"image sequences into {bake_layer.scene_bake_folder(scene)} ({bake_root})")
-    records = bake_layer.bake_scene(scene, progress=log.progress())
-    log.end(f"{len(records)} actor(s), {sum(r.count for r in records)} images")
+    baked = not report.solved and bake_layer.bake_state(scene) is None
+    if baked:
+        log.end("skipped: baked and up to date")
+    else:
+        records = bake_layer.bake_scene(scene, progress=log.progress())
+        log.end(f"{len(records)} actor(s), {sum(r.count for r in records)} images")
 
     log.begin("save", blend)
-    _save(blend)
-    report.saved = True
-    log.end("saved (solved and baked)")
+    if baked:
+        log.end("skipped: nothing changed, the .blend is as it was")
+    else:
+        _save(blend)
+        report.saved = True
+        log.end("saved (solved and baked)")
 
     if out is not None:
         _render(scene, out, frames, samples, engine, log, report)
@@ -408,29 +492,19 @@ def _render(scene, out, frames, samples, engine, log, report):
     from ...core.pictures import contact_sheet
     from ...scene import render as render_layer
 
-    engine_id = _engine_id(scene, engine)
-    samples = samples if samples is not None else _scene_samples(scene, engine_id)
+    engine_id, samples, (first, last), sources = _render_settings(scene, engine, samples, frames)
     render_layer.configure_render(scene, engine=engine_id, samples=samples,
                                   percentage=int(scene.render.resolution_percentage))
-    if frames is not None:
-        first, last = frames
-    else:
-        # The scene's range, less the frames after every actor has finished (or before any starts).
-        first, last = scene.frame_start, scene.frame_end
-        acts = [a for a in (report.solution.actors if report.solution else ()) if len(a.frames)]
-        if acts:
-            lo = max(first, min(int(a.frames[0]) for a in acts))
-            hi = min(last, max(int(a.frames[-1]) for a in acts))
-            if lo <= hi:
-                first, last = lo, hi
+    report.render_settings = {"engine": engine_id, "samples": samples, "frames": (first, last), "from": sources}
     frame_list = list(range(first, last + 1))
     r = scene.render
     size = (r.resolution_x * r.resolution_percentage // 100, r.resolution_y * r.resolution_percentage // 100)
     os.makedirs(out, exist_ok=True)
     frames_dir = os.path.join(out, FRAMES_DIR)
 
-    log.begin("render", f"{len(frame_list)} frame(s) {first}-{last}, {size[0]}x{size[1]}, {engine_id.title()} "
-                        f"{samples} samples -> {frames_dir}")
+    log.begin("render", f"{len(frame_list)} frame(s) {first}-{last} ({sources['frames']}), {size[0]}x{size[1]}, "
+                        f"{_ENGINE_WORDS.get(engine_id, engine_id)} ({sources['engine']}) {samples} samples "
+                        f"({sources['samples']}) -> {frames_dir}")
     pngs = render_layer.render_frames(scene, frames_dir, frames=frame_list, progress=log.progress())
     report.frames = list(pngs)
     log.end(f"{len(pngs)} frame(s), {log.elapsed() / max(len(pngs), 1):.2f} s per frame")
@@ -463,7 +537,7 @@ def run(args):
         with _SigintRaises():
             report = animate(args.blend, render=args.render, frames=args.frames, seed=args.seed,
                              time_limit=args.time_limit, samples=args.samples, engine=args.engine,
-                             quiet=args.quiet)
+                             quiet=args.quiet, solve=args.solve)
     except (KeyboardInterrupt, Cancelled) as err:
         stage = getattr(err, "stage", None)
         where = f" in the {stage} stage" if stage else ""

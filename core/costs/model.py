@@ -14,7 +14,9 @@ separately with the rule that marks it unmet:
 - collision: some step has a pair of actors closer than ``d_min``;
 - frame: fewer than ``min_fraction`` of the window's steps use tagged sprites;
 - length: the sequence is shorter than ``min_length``;
-- speed, smoothness: preferences, never unmet.
+- hold: some step of the window is farther than ``radius`` from the window's first position;
+- speed, smoothness, variety (actors of one library out of step, :mod:`core.costs.variety`):
+  preferences, never unmet.
 
 Steps of a window that fall outside an actor's sequence see the actor hold
 its first or last state; collisions only count steps where both actors play.
@@ -24,20 +26,22 @@ its first or last state; collisions only count steps where both actors play.
 import numpy as np
 
 from ..errors import VideoSpritesError
-from ..spec.types import CollisionSpec, FrameSpec, LengthSpec, LocationSpec, PathSpec, SpeedSpec
+from ..spec.types import CollisionSpec, FrameSpec, HoldSpec, LengthSpec, LocationSpec, PathSpec, SpeedSpec
 from .collision import CollisionTerm
 from .frame import FrameTerm
+from .hold import HoldTerm
 from .length_speed import LengthTerm, SpeedTerm
 from .location import LocationTerm
 from .path import PathTerm
 from .smoothness import SmoothnessTerm
 from .state import ActorModel, World
+from .variety import VARIETY_DEFAULT, variety_terms
 
 __all__ = ["CostModel"]
 
 
 _TERMS = {LocationSpec: LocationTerm, PathSpec: PathTerm, CollisionSpec: CollisionTerm, FrameSpec: FrameTerm,
-          LengthSpec: LengthTerm, SpeedSpec: SpeedTerm}
+          LengthSpec: LengthTerm, SpeedSpec: SpeedTerm, HoldSpec: HoldTerm}
 
 
 class CostModel:
@@ -65,11 +69,14 @@ class CostModel:
                                     + ", ".join(f"{n!r} at {f:g} fps" for f, n in fps.items()))
         self.terms = [SmoothnessTerm(i, m) for i, m in enumerate(self.models)]
         self.terms += [_TERMS[type(c)](c, self.models) for c in spec.constraints]
+        # Actors without a sequence yet (beam search solves them one by one) are absent:
+        # terms that need them are skipped, collisions and variety simply do not see them.
+        self.active = np.zeros(len(self.models), bool)
+        # Actors of one library out of step (no twins): on unless the spec's optimizer says 0.
+        self.terms += variety_terms(self.models, spec.optimizer.get("variety", VARIETY_DEFAULT),
+                                    spec.constraints)
         self.terms_of = [[t for t in self.terms if i in t.actors] for i in range(len(self.models))]
         self.world = World(self.models)
-        # Actors without a sequence yet (beam search solves them one by one) are absent:
-        # terms that need them are skipped, collisions simply do not see them.
-        self.active = np.zeros(len(self.models), bool)
         # (term, actor) -> current sequence's per-frame costs, for scoring changed parts only.
         self._cache = {}
 
@@ -89,7 +96,7 @@ class CostModel:
         return all(t.reusable(a) for t in self.terms_of[a])
 
     def _uses(self, t, a):
-        return t.kind == "collision" or all(self.active[i] or i == a for i in t.actors)
+        return t.kind in ("collision", "variety") or all(self.active[i] or i == a for i in t.actors)
 
     def _cached(self, t, a):
         key = (id(t), a)

@@ -36,12 +36,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..costs.state import Batch
+from ..costs.variety import TWIN_WINDOW_S, twin_window
 from ..errors import Cancelled
 from ..progress import check_cancel, report
 from .beam import beam_search, patience_for
 from .moves import candidates, grow_search, part_batch, pick_move, piece_length, siblings, stack_pieces
 
-__all__ = ["OptimizeResult", "Replacement", "optimize", "formation_stages", "copy_followers"]
+__all__ = ["OptimizeResult", "Replacement", "optimize", "formation_stages", "copy_followers",
+           "COPY_OFFSET_S"]
 
 
 @dataclass
@@ -63,6 +65,10 @@ class OptimizeResult:
         the partial result a cancel carries (see :func:`optimize`).
     elapsed : float
         Seconds.
+    formation : list of str
+        What the followers' copies of their leaders did, where the copy from
+        :data:`COPY_OFFSET_S` in missed the formation's tolerance (see
+        :meth:`Replacement._try_leader_copies`).
     """
 
     sequences: list
@@ -72,7 +78,14 @@ class OptimizeResult:
     accepted: int = 0
     stopped: str = ""
     elapsed: float = 0.0
+    formation: list = field(default_factory=list)
 
+
+#: A formation follower that copies its leader's sprites (see copy_followers) starts the copy about
+#: this many seconds into the leader's sequence (one frame past the twin window of
+#: core.costs.variety) unless its follow constraint says in_step: it keeps its place without
+#: walking in step.
+COPY_OFFSET_S = TWIN_WINDOW_S
 
 # Every this many failed tries in a row add a sibling to a middle move (at most _SIBLINGS moves in all).
 _SIBLING_AFTER = 10
@@ -229,6 +242,8 @@ class Replacement:
         self.coupled = [np.array([b for b in range(n_act) if b != a and _coupled(model, a, b)], np.int64)
                         for a in range(n_act)]
         self.copies = copy_followers(model)
+        # follower -> line on its offset copy missing the formation's tolerance (OptimizeResult.formation)
+        self.formation = {}
         self.history = [(0.0, 0, model.total())]
         self.iterations = self.accepted = 0
         self.stage, self.stages = 0, 1
@@ -247,7 +262,8 @@ class Replacement:
         total = model.total()
         elapsed = time.monotonic() - self.t0
         self.history.append((elapsed, self.iterations, total))
-        return OptimizeResult(list(self.seqs), total, self.history, self.iterations, self.accepted, stopped, elapsed)
+        return OptimizeResult(list(self.seqs), total, self.history, self.iterations, self.accepted, stopped, elapsed,
+                              [self.formation[k] for k in sorted(self.formation)])
 
     def climb(self, group, joint, time_limit=None):
         """Hill-climb the actors of ``group`` in turns until each fails ``patience`` tries in a row.
@@ -308,19 +324,61 @@ class Replacement:
             self.on_improvement(a, new, float(shown))
 
     def _try_leader_copies(self, a):
-        """A follower that may copy its leaders tries their current sequences first."""
+        """A follower that may copy its leaders tries their current sequences first.
+
+        Each leader's copy comes in two: from :data:`COPY_OFFSET_S` into the
+        leader's sequence (out of step), and frame for frame (in step; the only
+        one with the follow constraint's ``in_step``). The offset one is tried
+        first; the one in step only where the offset one misses the formation's
+        tolerance (mean distance to the place, as the constraint's report counts
+        it), with a line in :attr:`formation` where the one in step meets it;
+        that one then replaces the offset one where it costs less than the
+        follower's sequence before either. Each is otherwise kept where it
+        lowers the cost.
+        """
         model, copies = self.model, self.copies
         if not (copies and a in copies and all(model.active[t.leader] for t in copies[a])):
             return
         m = model.models[a]
-        for cand in _leader_copies(model, self.seqs, copies[a]):
-            if len(cand) == len(self.seqs[a]) and np.array_equal(cand, self.seqs[a]):
+        world = model.world
+        for t, offset, step in _leader_copies(model, self.seqs, copies[a]):
+            tol = t.spec.tolerance
+            before = self.current[a]
+            if offset is not None:
+                mean_off = _formation_mean(t, self._batch(m, offset), world)
+                self._try_copy(a, m, offset)
+                if mean_off <= tol or step is None:
+                    self.formation.pop(a, None)
+                    continue
+            if step is None:
                 continue
-            self.iterations += 1
-            cost = float(model.actor_costs(a, Batch(m, cand[None, :], np.array([len(cand)])))[0])
-            if self._better(a, cost):
-                self._accept(a, cand, recount=True)
-                self.fails[a] = 0
+            bar = None
+            if offset is not None:
+                mean_step = _formation_mean(t, self._batch(m, step), world)
+                if mean_step <= tol:
+                    # The copy that meets the formation replaces the one that does not, even where
+                    # the twins it plays cost more than that one; not where it would raise the cost
+                    # above what the follower had before either (the total never rises).
+                    bar = before if np.array_equal(self.seqs[a], offset) else None
+                    self.formation[a] = (
+                        f"{m.spec.name}: a copy of {model.models[t.leader].spec.name}'s sprites from "
+                        f"{COPY_OFFSET_S:g} s in misses the formation's tolerance {tol:g} m (mean {mean_off:.3g} m); "
+                        f"tried it in step, which meets it (mean {mean_step:.3g} m)")
+            self._try_copy(a, m, step, bar)
+
+    @staticmethod
+    def _batch(m, seq):
+        return Batch(m, seq[None, :], np.array([len(seq)]))
+
+    def _try_copy(self, a, m, cand, bar=None):
+        """Keep ``cand`` as ``a``'s sequence where it lowers the cost (below ``bar`` where given)."""
+        if len(cand) == len(self.seqs[a]) and np.array_equal(cand, self.seqs[a]):
+            return
+        self.iterations += 1
+        cost = float(self.model.actor_costs(a, self._batch(m, cand))[0])
+        if (cost < bar - 1e-9 * max(1.0, abs(bar))) if bar is not None else self._better(a, cost):
+            self._accept(a, cand, recount=True)
+            self.fails[a] = 0
 
     def _pick(self, a, m, n, reuse):
         """``(kind, k, l, grow, search, starts, ends)``: the move of this try, with its siblings."""
@@ -438,15 +496,51 @@ def copy_followers(model):
 
 
 def _leader_copies(model, seqs, terms):
-    """The leaders' current sequences cut to the follower's lengths, as candidates for it."""
+    """The leaders' current sequences cut to the follower's lengths, as candidates for it.
+
+    Returns
+    -------
+    list of (term, offset, step)
+        Per follow term: the copy from :data:`COPY_OFFSET_S` into the
+        leader's sequence (None with ``in_step``, or where too short) and the
+        copy frame for frame (None where too short). A fixed-start follower's
+        offset copy goes on with the footage after the leader's last sprite
+        (natural successors, as far as they go) to the leader's length; a
+        fixed-end follower's ends that far before the leader's end instead.
+    """
     out = []
     for t in terms:
         m = model.models[t.follower]
-        seq = np.asarray(seqs[t.leader], np.int64)
-        seq = seq[:m.spec.max_length] if m.spec.fixed == "start" else seq[-m.spec.max_length:]
-        if len(seq) >= m.spec.min_length:
-            out.append(seq.copy())
+        lead = np.asarray(seqs[t.leader], np.int64)
+        lo, hi = m.spec.min_length, m.spec.max_length
+        shift = 0 if t.spec.in_step else twin_window(m.fps) + 1
+        if m.spec.fixed == "start":
+            step, offset = lead[:hi], _carry_on(m, lead[shift:shift + hi], min(hi, len(lead)))
+        else:
+            step, offset = lead[-hi:], lead[max(len(lead) - shift - hi, 0):len(lead) - shift]
+        out.append((t, offset.copy() if shift and len(offset) >= lo else None,
+                    step.copy() if len(step) >= lo else None))
     return out
+
+
+def _carry_on(m, seq, n):
+    """``seq`` continued by the natural successors of its last sprite up to ``n`` steps (as far as they go)."""
+    succ = m.library.successor
+    out = list(seq)
+    while out and len(out) < n and succ[out[-1]] >= 0:
+        out.append(int(succ[out[-1]]))
+    return np.asarray(out, np.int64)
+
+
+def _formation_mean(term, batch, world):
+    """Mean distance of the follower's single-row ``batch`` to its place, as the follow term's report counts it."""
+    # The term's own distances (window, or the follower's steps, and the frames after its end).
+    _, d2, w = term._distances(term.follower, batch, world)
+    d = np.sqrt(d2[0][w[0]])
+    after = term._after_end(term.follower, batch, world)
+    if after is not None:
+        d = np.concatenate([d, np.sqrt(after[0][0][after[1][0]])])
+    return float(d.mean()) if d.size else 0.0
 
 
 def _restart_stage(model, seqs, group, width, seed, cancel, deadline):

@@ -262,7 +262,7 @@ def solve_animation(spec, libraries, method=None, time_limit=None, progress=None
     stats.update(total=best.total, iterations=best.iterations, accepted=best.accepted,
                  stopped=plan.stopped or best.stopped, optimize_s=best.elapsed, paths_s=t_paths,
                  elapsed_s=time.monotonic() - t0, n_nearest=opt["n_nearest"], init=plan.best_kind, start=plan.init,
-                 init_totals=plan.runs, runs=plan.run_log)
+                 init_totals=plan.runs, runs=plan.run_log, formation=list(getattr(best, "formation", [])))
     if snaps is not None:
         snaps.final(best.total)
     report(progress, 1.0, "cancelled: kept the best so far" if plan.stopped else "solved")

@@ -15,6 +15,7 @@ non-empty string, e.g. Blender's constraint row id): it is kept on the parsed
 constraint and echoed in the solution's cost rows.
 """
 
+import dataclasses
 import math
 import os
 
@@ -29,6 +30,7 @@ from .types import (
     AnimationSpec,
     CollisionSpec,
     FrameSpec,
+    HoldSpec,
     LengthSpec,
     LocationSpec,
     PathSpec,
@@ -42,13 +44,14 @@ _ACTOR_KEYS = {"name", "library", "start", "end", "start_frame", "end_frame", "l
                "max_length", "start_sprite", "end_sprite", "smoothness"}
 _KEYS = {
     "location": {"type", "actor", "strength", "window", "at", "target", "track", "relative_to", "offset",
-                 "offset_frame", "tolerance"},
+                 "offset_frame", "tolerance", "in_step"},
     "path": {"type", "actor", "points", "angle_strength", "distance_strength", "remaining_strength",
              "window", "tolerance"},
     "collision": {"type", "actors", "group", "d_min", "strength"},
     "frame": {"type", "actor", "tags", "tag", "strength", "window", "min_fraction"},
     "length": {"type", "actor", "min_length", "strength"},
     "speed": {"type", "actor", "strength", "reference_speed"},
+    "hold": {"type", "actor", "window", "radius", "strength", "speed_strength"},
 }
 CONSTRAINT_TYPES = tuple(_KEYS)
 for _k in _KEYS.values():
@@ -177,6 +180,7 @@ def parse_spec(data, fps=None, library_count=None, library_tags=None, seed=None)
     if not isinstance(cons_raw, list):
         top.fail("'constraints' must be a list")
     cons = [parser.constraint(k, c) for k, c in enumerate(cons_raw)]
+    cons = _hold_over_paths(cons, parser.actors)
     _refuse_follow_loops(cons, parser.actors)
     opt = _optimizer(data.get("optimizer", {}), top)
     s = data.get("seed", 0) if seed is None else seed
@@ -201,6 +205,8 @@ def _optimizer(raw_opt, top):
             opt[key] = v
         elif key == "time_limit":
             opt[key] = octx.number(raw_opt, key, None, positive=True)
+        elif key == "variety":
+            opt[key] = octx.number(raw_opt, key, opt[key], minimum=0)
         else:
             val = octx.number(raw_opt, key, None, positive=True)
             opt[key] = None if val is None else int(val)
@@ -343,8 +349,12 @@ class _SpecParser:
         frame = c.get("offset_frame", "world")
         if frame not in ("world", "heading"):
             ctx.fail(f"'offset_frame' must be 'world' or 'heading', got {frame!r}")
+        in_step = c.get("in_step", False)
+        if not isinstance(in_step, bool):
+            ctx.fail(f"'in_step' must be true or false, got {in_step!r}")
         return LocationSpec(k, ai, ctx.strength(c), self.window(ctx, c, actor, allow_at=True), target, track,
-                            rel, offset, frame, ctx.number(c, "tolerance", 0.1, positive=True), id=cid)
+                            rel, offset, frame, ctx.number(c, "tolerance", 0.1, positive=True), in_step=in_step,
+                            id=cid)
 
     def _track(self, ctx, tr):
         try:
@@ -402,8 +412,61 @@ class _SpecParser:
             ctx.fail(f"'min_length' must be at least 1 frame, got {n}")
         return LengthSpec(k, ai, n, ctx.strength(c), id=cid)
 
+    def _hold(self, ctx, c, k, ai, actor, cid):
+        if c.get("window") is None:
+            ctx.fail(f"'window' is required: [start, end] in {self.unit}, the frames to hold over")
+        w = self.window(ctx, c, actor)
+        if "radius" not in c or c["radius"] is None:
+            ctx.fail("'radius' is required: how far, in metres, the actor may move while it holds")
+        r = ctx.number(c, "radius")
+        if r <= 0:
+            ctx.fail(f"'radius' must be positive (metres), got {r:g}")
+        return HoldSpec(k, ai, w, r, ctx.strength(c, default=1000.0), ctx.strength(c, "speed_strength", 1.0),
+                        id=cid)
+
     def _speed(self, ctx, c, k, ai, actor, cid):
         return SpeedSpec(k, ai, ctx.strength(c), ctx.number(c, "reference_speed", None, positive=True), id=cid)
+
+
+def _hold_over_paths(cons, actors):
+    """Where a hold and a path of one actor share frames, the hold wins and the path is walked around it.
+
+    A hold that covers the start of the path's window (the whole sequence for
+    a path without one) moves that window's start to the hold's end: "hold,
+    then walk the path". One that covers its end moves the window's end to the
+    hold's start: "walk, then hold". A hold strictly inside a path's window, or
+    over all of it, is refused (there is no one place to resume). The hold's
+    ``note`` says what it took.
+    """
+    cons = list(cons)
+    for j, h in enumerate(cons):
+        if not isinstance(h, HoldSpec):
+            continue
+        notes = []
+        for i, p in enumerate(cons):
+            if not isinstance(p, PathSpec) or p.actor != h.actor:
+                continue
+            actor = actors[h.actor]
+            pw = p.window if p.window is not None else actor.frame_range
+            (h0, h1), (p0, p1) = h.window, pw
+            if h1 <= p0 or p1 <= h0:
+                continue
+            what = (f"actor {actor.name!r}, constraint {h.index} (hold): its window [{h0}, {h1}) frames overlaps "
+                    f"path constraint {p.index}'s [{p0}, {p1})")
+            where = {"actor": actor.name, "constraint": h.index, "constraint_id": h.id}
+            if h0 <= p0 and h1 >= p1:
+                raise SpecError(f"{what} and covers all of it: nothing is left to walk; end the hold before "
+                                f"frame {p1} or give the path a later window", **where)
+            if h0 > p0 and h1 < p1:
+                raise SpecError(f"{what} and lies inside it: a hold wins over a path, so there is no one place "
+                                f"to resume; hold at the path's start or end, or split the path in two", **where)
+            pw = (h1, p1) if h0 <= p0 else (p0, h0)
+            cons[i] = dataclasses.replace(p, window=pw)
+            notes.append(f"the hold wins over path constraint {p.index} in frames [{max(h0, p0)}, {min(h1, p1)}); "
+                         f"the path is walked over [{pw[0]}, {pw[1]})")
+        if notes:
+            cons[j] = dataclasses.replace(h, note="; ".join(notes))
+    return cons
 
 
 def follow_loop(links):

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["ActorSpec", "LocationSpec", "PathSpec", "CollisionSpec", "FrameSpec", "LengthSpec",
-           "SpeedSpec", "AnimationSpec", "OPTIMIZER_DEFAULTS", "INIT_CHOICES"]
+           "SpeedSpec", "HoldSpec", "AnimationSpec", "OPTIMIZER_DEFAULTS", "INIT_CHOICES"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,9 @@ class LocationSpec:
     interpolated linearly (``track``), or another actor's position plus
     ``offset`` (``relative_to``; ``offset_frame`` ``"heading"`` turns the offset
     with that actor's direction of motion, x ahead and y to the left).
+    ``in_step``: a follower that starts as a copy of its leader's sequence
+    copies it frame for frame (walks in step) instead of from half a second in
+    (:func:`core.search.replacement.copy_followers`).
     """
 
     index: int
@@ -76,6 +79,7 @@ class LocationSpec:
     offset: tuple = (0.0, 0.0)
     offset_frame: str = "world"
     tolerance: float = 0.1
+    in_step: bool = False
     type: str = "location"
     id: object = None
 
@@ -146,6 +150,28 @@ class SpeedSpec:
     id: object = None
 
 
+@dataclass(frozen=True)
+class HoldSpec:
+    """Stay within ``radius`` of the position at the window's start, preferring sprites that move little.
+
+    Per step of the window: ``strength * max(|p - p_start| - radius, 0)^2 +
+    speed_strength * |v|^2`` (metres, metres per second), ``p_start`` the
+    actor's position at the window's first frame. ``note`` says what the
+    hold took from a path of the same actor over the same frames (see
+    :func:`core.spec.parse.parse_spec`), empty when nothing.
+    """
+
+    index: int
+    actor: int
+    window: tuple
+    radius: float
+    strength: float = 1000.0
+    speed_strength: float = 1.0
+    note: str = ""
+    type: str = "hold"
+    id: object = None
+
+
 #: the optimizer's starts (``"init"``), the default first
 INIT_CHOICES = ("auto", "both", "beam", "random", "reach")
 
@@ -164,6 +190,7 @@ OPTIMIZER_DEFAULTS = {
     "init_width": 8,          # beam width of the initial sequences
     "follower_width": 64,     # beam width that starts formation followers once their leaders settled
     "reach_width": 400,       # sequences the reach search keeps per stretch of the path (core.search.reach)
+    "variety": 2.0,           # no twins: strength of core.costs.variety (actors of one library out of step); 0 off
 }
 
 

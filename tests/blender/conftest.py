@@ -36,6 +36,13 @@ fresh_file : None, function, autouse
     Every test starts on an empty file: ``bpy.ops.wm.read_homefile(use_empty=True)``.
     Add-ons stay enabled across it.
 
+Helpers (``from tests.blender.conftest import _digest, _mod``)
+-------------------------------------------------------------
+_mod(addon, name)
+    The add-on's submodule ``name`` (``"scene.solve"``), imported.
+_digest(path)
+    SHA-256 of a file's bytes: "this .blend is as it was".
+
 Example::
 
     def test_import_footage(addon, tmp_path):
@@ -45,6 +52,7 @@ Example::
 """
 
 import atexit
+import hashlib
 import importlib
 import importlib.util
 import os
@@ -73,6 +81,17 @@ if not Path(bpy.utils.user_resource("EXTENSIONS")).resolve().is_relative_to(_USE
         "bpy was imported before tests/blender/conftest.py could point BLENDER_USER_RESOURCES at a "
         f"temporary folder (bpy preloaded: {_BPY_WAS_LOADED}); refusing to install into the real "
         "Blender user folder")
+
+
+def _mod(addon, name):
+    """The installed add-on's submodule ``name`` (e.g. ``"scene.solve"``)."""
+    return importlib.import_module(f"{addon.__name__}.{name}")
+
+
+def _digest(path):
+    """SHA-256 of the file at ``path``, to check that it was left byte for byte as it was."""
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
 
 
 @pytest.fixture(scope="session")

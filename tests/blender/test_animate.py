@@ -8,8 +8,7 @@ sequences, the rendered frames, the movie and the contact sheet, and that bad
 input and Ctrl-C leave the .blend byte for byte as it was.
 """
 
-import hashlib
-import importlib
+import io
 import math
 import os
 import signal
@@ -21,19 +20,11 @@ import pytest
 import bpy
 
 from motion_library import WALK_SPEED
+from tests.blender.conftest import _digest, _mod
 
 pytestmark = pytest.mark.slow
 
 FRAMES = (1, 60)
-
-
-def _mod(addon, name):
-    return importlib.import_module(f"{addon.__name__}.{name}")
-
-
-def _digest(path):
-    with open(path, "rb") as fh:
-        return hashlib.sha256(fh.read()).hexdigest()
 
 
 def _camera(scene):
@@ -265,5 +256,121 @@ def test_ctrl_c_during_the_solve_leaves_the_blend_as_it_was(addon, motion_librar
 def test_animate_help_lists_its_options(addon, capsys):
     rc, out, _ = run_animate(addon, capsys, "--help")
     assert rc == 0
-    for option in ("--render", "--frames", "--seed", "--time-limit", "--samples", "--engine"):
+    for option in ("--render", "--frames", "--seed", "--time-limit", "--samples", "--engine", "--solve",
+                   "--no-solve"):
         assert option in out
+    assert "Start to End" in out and "Render panel" in out  # the frame range and settings rule
+    rc, _, err = run_animate(addon, capsys, "x.blend", "--solve", "--no-solve")
+    assert rc == 2 and "not allowed with" in err
+
+
+def _animate(addon, blend, **kwargs):
+    """``animate()`` itself, for its report (what it solved and rendered with)."""
+    kwargs.setdefault("stream", io.StringIO())  # its stage lines, apart from those of run_animate
+    return _mod(addon, "cli.commands.animate").animate(str(blend), quiet=True, **kwargs)
+
+
+def _stage_line(out, stage):
+    ends = [line for line in out.splitlines() if line.startswith(f"[{stage}]") and line.endswith(" s)")]
+    assert len(ends) == 1, out
+    return ends[0]
+
+
+def test_an_unchanged_scene_is_not_solved_again_and_renders_with_the_panels_settings(addon, motion_library,
+                                                                                     tmp_path, capsys):
+    """The demo's re-render: the saved, solved scene with nothing changed renders as the sidebar shows."""
+    blend = make_scene(addon, motion_library, tmp_path / "scene.blend")
+    first = _animate(addon, blend)
+    assert first.solved and first.saved
+    capsys.readouterr()
+    # What the sidebar shows: the panel's Cycles at 2 samples, while Blender's own engine says EEVEE (a new
+    # file's); the scene's Start-End trimmed to a few frames (the render range, not the actors' frames).
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    scene = bpy.context.scene
+    settings = scene.video_sprites
+    assert settings.render_engine == "CYCLES"  # a new scene's default
+    scene.render.engine = _mod(addon, "scene.render").engine_id("EEVEE")
+    settings.render_samples = 2
+    scene.frame_start, scene.frame_end = 5, 7
+    bpy.ops.wm.save_mainfile()
+    digest = _digest(blend)
+
+    out_dir = tmp_path / "render"
+    rc, out, err = run_animate(addon, capsys, blend, "--render", out_dir, "--quiet")
+    assert rc == 0, err
+    assert "skipped: the stored solution is current" in _stage_line(out, "solve")
+    assert "skipped" in _stage_line(out, "bake") and "skipped" in _stage_line(out, "save")
+    assert _digest(blend) == digest  # nothing solved, baked or saved: the .blend is as it was
+    line = next(x for x in out.splitlines() if x.startswith("[render] 3 frame(s)"))
+    assert "5-7 (scene Start-End)" in line and "Cycles (Render panel) 2 samples (Render panel)" in line
+    assert sorted(os.listdir(out_dir / "frames")) == ["0005.png", "0006.png", "0007.png"]
+
+    # The same through the function: its report says it did not solve and what it rendered with.
+    bpy.ops.wm.read_homefile(use_empty=True)
+    report = _animate(addon, blend, render=str(tmp_path / "again"))
+    assert not report.solved and report.why_solved == "the stored solution is current"
+    assert report.solution.seed == first.solution.seed
+    assert report.render_settings["engine"] == "CYCLES" and report.render_settings["samples"] == 2
+    assert report.render_settings["frames"] == (5, 7)
+    assert bpy.context.scene.render.engine == "CYCLES"  # what rendered
+    # the options still win
+    report = _animate(addon, blend, render=str(tmp_path / "eevee"), engine="eevee", samples=1, frames=(6, 6))
+    assert not report.solved
+    assert report.render_settings == {"engine": "EEVEE", "samples": 1, "frames": (6, 6),
+                                      "from": {"engine": "--engine", "samples": "--samples", "frames": "--frames"}}
+    # --solve solves the current scene all the same
+    report = _animate(addon, blend, solve=True)
+    assert report.solved and report.why_solved == "--solve" and report.saved
+
+
+def test_a_scene_solved_in_the_sidebar_and_saved_is_not_solved_again(addon, motion_library, tmp_path, capsys):
+    blend = make_scene(addon, motion_library, tmp_path / "scene.blend")
+    assert bpy.ops.video_sprites.solve() == {"FINISHED"}  # the Solve button (run here and now)
+    assert bpy.ops.video_sprites.bake() == {"FINISHED"}
+    bpy.ops.wm.save_mainfile()
+    digest = _digest(blend)
+    rc, out, err = run_animate(addon, capsys, blend, "--no-solve", "--quiet")
+    assert rc == 0, err
+    assert "skipped: the stored solution is current" in _stage_line(out, "solve")
+    assert _digest(blend) == digest
+
+    # A solution loaded from a file carries no spec: it is not current for the scene.
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    scene = bpy.context.scene
+    store = _mod(addon, "scene.apply_solution")
+    store.store_solution(scene, store.stored_solution(scene))
+    assert store.stored_spec_parts(scene) is None
+    bpy.ops.wm.save_mainfile()
+    rc, _, err = run_animate(addon, capsys, blend, "--no-solve", "--quiet")
+    assert rc == 1 and "no stored solution made from this scene" in _one_line(err)
+
+
+def test_moving_the_path_curve_solves_again_and_no_solve_refuses_it(addon, motion_library, tmp_path, capsys):
+    blend = make_scene(addon, motion_library, tmp_path / "scene.blend")
+    rc, _, err = run_animate(addon, capsys, blend, "--no-solve", "--quiet")  # never solved
+    assert rc == 1 and "--no-solve" in _one_line(err) and "no stored solution" in err
+    assert _animate(addon, blend).solved
+
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    walker = bpy.data.objects["walker"]
+    row = walker.video_sprites_actor.constraints[0]
+    row.curve.location.y += 0.3  # only the curve: the actor stays where it was
+    name = row.name  # the row itself is gone once animate opens the file
+    bpy.ops.wm.save_mainfile()
+    digest = _digest(blend)
+    rc, out, err = run_animate(addon, capsys, blend, "--no-solve", "--quiet")
+    line = _one_line(err)
+    assert rc == 1 and "not current" in line and f"constraint {name!r} of actor 'walker' changed" in line
+    assert "actor 'other'" not in line  # only what changed is named
+    assert _digest(blend) == digest and _leftovers(tmp_path) == [] and "[bake]" not in out
+
+    # the seed counts as part of the spec, and the messages say both changes
+    rc, _, err = run_animate(addon, capsys, blend, "--no-solve", "--seed", 5, "--quiet")
+    assert rc == 1 and "the Seed (1 -> 5)" in _one_line(err) and "walker" in err
+    assert _digest(blend) == digest
+
+    report = _animate(addon, blend)
+    assert report.solved and f"constraint {name!r} of actor 'walker' changed" in report.why_solved
+    assert report.saved
+    # solved for the moved curve: current now
+    assert not _animate(addon, blend, solve=False).solved

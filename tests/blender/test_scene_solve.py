@@ -6,8 +6,6 @@ the scene's Bake Folder. Scenes are built with the add-on's operators on the
 synthetic motion library of the core tests.
 """
 
-import hashlib
-import importlib
 import os
 import threading
 
@@ -17,19 +15,11 @@ import pytest
 import bpy
 
 from motion_library import WALK_SPEED
+from tests.blender.conftest import _digest, _mod
 
 pytestmark = pytest.mark.slow
 
 FRAMES = (1, 40)
-
-
-def _mod(addon, name):
-    return importlib.import_module(f"{addon.__name__}.{name}")
-
-
-def _digest(path):
-    with open(path, "rb") as fh:
-        return hashlib.sha256(fh.read()).hexdigest()
 
 
 def _scene(addon, library, blend=None, patience=60):

@@ -148,7 +148,7 @@ def test_collision_penalties_match_every_pair(motion, members):
     lengths = rng.integers(10, 41, 40)
     seqs[np.arange(40)[None, :] >= lengths[:, None]] = -1
     batch = Batch(model.models[0], seqs, lengths)
-    term = model.terms[-1]
+    term = next(t for t in model.terms if t.kind == "collision")  # after it: the variety term
     frames, got = term.frame_costs(0, batch, model.world)
     w = model.world
     gi = w.index(batch.frames)

@@ -185,7 +185,8 @@ def test_a_time_limit_leaves_followers_their_stage_and_a_world_offset_follower_c
             "constraints": [{"type": "path", "actor": "leader", "points": pts, "distance_strength": 1000.0,
                              "remaining_strength": 1000.0},
                             {"type": "location", "actor": "follower", "relative_to": "leader",
-                             "offset": [0.0, 0.4], "strength": 2000.0, "tolerance": 0.04}],
+                             "offset": [0.0, 0.4], "strength": 2000.0, "tolerance": 0.04,
+                             "in_step": True}],  # the copy frame for frame (by default it starts 0.5 s in)
             "optimizer": {"patience": 10 ** 9, "time_limit": 6.0, "n_nearest": 60, "init": "beam"}}
     res = solve_animation(_spec(lib, data), [lib])
     assert res.stats["stopped"] == "time"

@@ -44,9 +44,9 @@ def test_cost_rows_carry_the_constraint_ids(solved):
     rows = solved.model.breakdown()
     assert [(r["constraint"], r["type"], r["id"]) for r in rows] == [
         (None, "smoothness", None), (None, "smoothness", None), (0, "location", "L"), (1, "location", None),
-        (2, "collision", "C")]
+        (2, "collision", "C"), (None, "variety", None)]
     sol = solution_dict(solved)
-    assert [c["id"] for c in sol["costs"]] == [None, None, "L", None, "C"]
+    assert [c["id"] for c in sol["costs"]] == [None, None, "L", None, "C", None]
 
 
 def test_solution_dict_is_the_solution_format(solved, lib):
