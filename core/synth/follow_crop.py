@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import VideoSpritesError
 from .clip import _validate
+from .topdown import floor_texture
 
 __all__ = ["render_follow_crop"]
 
@@ -96,12 +97,7 @@ def render_follow_crop(frames=120, size=(256, 256), metres_per_pixel=0.00125, tu
     # the floor holds the loop and a turned crop's corners wherever it goes
     reach = int(np.ceil(np.hypot(w, h) / 2 + 4 * jitter)) + 8
     fw, fh = int(2 * (amp[0] + reach)), int(2 * (amp[1] + reach))
-    if textured:
-        floor = 175.0 + 50.0 * cv2.GaussianBlur(rng.standard_normal((fh, fw)).astype(np.float32), (0, 0), 3.0)
-        floor += cv2.GaussianBlur(rng.standard_normal((fh, fw)).astype(np.float32), (0, 0), 12.0) * 120.0
-    else:
-        floor = np.full((fh, fw), 175.0, np.float32)
-    floor = np.clip(floor, 120, 230).astype(np.float32)
+    floor = floor_texture(rng, fw, fh, textured)
     floor = cv2.merge([floor * 0.95, floor, floor * 0.9])
     jitter_rng = np.random.default_rng([seed, 22])
     noise_rng = np.random.default_rng([seed, 23])

@@ -12,7 +12,20 @@ import numpy as np
 from ..errors import VideoSpritesError
 from .clip import _validate
 
-__all__ = ["render_topdown", "render_grey_topdown"]
+__all__ = ["render_topdown", "render_grey_topdown", "floor_texture"]
+
+
+def floor_texture(rng, width, height, textured=True):
+    """A light grey floor, ``(height, width)`` float32 in 120..230: fine and coarse noise, or flat 175.
+
+    Texture at two scales gives registration something to hold on to at any
+    shift; a flat floor (``textured`` False) gives it nothing.
+    """
+    if not textured:
+        return np.full((height, width), 175.0, np.float32)
+    floor = 175.0 + 50.0 * cv2.GaussianBlur(rng.standard_normal((height, width)).astype(np.float32), (0, 0), 3.0)
+    floor += cv2.GaussianBlur(rng.standard_normal((height, width)).astype(np.float32), (0, 0), 12.0) * 120.0
+    return np.clip(floor, 120, 230).astype(np.float32)
 
 
 def render_topdown(frames=120, size=(320, 240), metres_per_pixel=0.00125, pan=(0.0, 0.0), textured=True,
@@ -56,12 +69,7 @@ def render_topdown(frames=120, size=(320, 240), metres_per_pixel=0.00125, pan=(0
     rng = np.random.default_rng([seed, 7])
     margin = int(np.ceil(np.abs(pan).max() * frames)) + 8
     fh, fw = h + 2 * margin, w + 2 * margin
-    if textured:
-        floor = 175.0 + 50.0 * cv2.GaussianBlur(rng.standard_normal((fh, fw)).astype(np.float32), (0, 0), 3.0)
-        floor += cv2.GaussianBlur(rng.standard_normal((fh, fw)).astype(np.float32), (0, 0), 12.0) * 120.0
-    else:
-        floor = np.full((fh, fw), 175.0, np.float32)
-    floor = np.clip(floor, 120, 230).astype(np.float32)
+    floor = floor_texture(rng, fw, fh, textured)
     noise_rng = np.random.default_rng([seed, 8])
     centre = np.array([w / 2.0, h / 2.0])
     amp = np.array([0.3 * w, 0.25 * h])

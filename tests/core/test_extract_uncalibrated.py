@@ -16,31 +16,17 @@ from core.io.library_writer import LibraryWriter
 from core.synth.topdown import render_topdown
 
 from floor_flow import floor_motion, grey_frames, picture_positions
+from synth_frames import ground_errors_mm, write_frames
 
 MPP = 0.00125  # the synthetic floor's true scale: 1.25 mm per pixel
 ARENA = (0, 120, 320, 120)  # 320 px across the picture: 0.40 m
 FOOTAGE = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "footage")
 
 
-def _write(folder, **kw):
-    folder.mkdir()
-    truth = []
-    for bgr, row in render_topdown(**kw):
-        cv2.imwrite(str(folder / f"f{row['index']:04d}.png"), bgr)
-        truth.append(row)
-    return truth
-
-
-def _errors_mm(lib, truth):
-    g = np.asarray(lib.ground, float)
-    t = np.array([truth[f]["ground"] for f in lib.source_frame])
-    return np.linalg.norm(g - t, axis=1) * 1000
-
-
 @pytest.fixture(scope="module")
 def static_clip(tmp_path_factory):
     folder = tmp_path_factory.mktemp("static") / "clip"
-    return folder, _write(folder, frames=90, metres_per_pixel=MPP)
+    return folder, write_frames(folder, render_topdown(frames=90, metres_per_pixel=MPP))
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +42,7 @@ def static_lib(static_clip, tmp_path_factory):
 @pytest.fixture(scope="module")
 def pan_clip(tmp_path_factory):
     folder = tmp_path_factory.mktemp("pan") / "clip"
-    return folder, _write(folder, frames=90, metres_per_pixel=MPP, pan=(1.5, -0.5))
+    return folder, write_frames(folder, render_topdown(frames=90, metres_per_pixel=MPP, pan=(1.5, -0.5)))
 
 
 # -- cameras ----------------------------------------------------------------
@@ -100,7 +86,7 @@ def test_known_length_sets_the_top_down_scale(static_lib):
     assert "known length 0.4 m over 320.0 px" in res.camera_line()
     assert any(line.startswith("camera: top-down, 1.250 mm/px") for line in res.summary())
     # the scale is used: ground positions in metres match the truth within 2% of the walked extent
-    err = _errors_mm(lib, truth)
+    err = ground_errors_mm(lib, truth)
     walked = np.array([r["ground"] for r in truth])
     extent = np.linalg.norm(np.ptp(walked, axis=0)) * 1000
     assert np.percentile(err, 95) < 0.02 * extent
@@ -189,8 +175,8 @@ def test_panning_camera_registered_within_the_static_accuracy(static_lib, pan_cl
     assert reg and reg["frames"] == 90
     np.testing.assert_allclose(reg["extent_px"], [1.5 * 89, 0.5 * 89], atol=1.0)
     lib = load_library(tmp_path / "lib")
-    err = _errors_mm(lib, truth)
-    static = _errors_mm(s_lib, s_truth)
+    err = ground_errors_mm(lib, truth)
+    static = ground_errors_mm(s_lib, s_truth)
     assert len(lib) >= 85
     # within the static case's (sub-pixel: 0.08 px) accuracy: registration adds about 0.02 px, and the
     # mosaic background keys the sprite as well as the still camera's median does
@@ -211,13 +197,13 @@ def test_panning_camera_unregistered_is_said_and_wrong(pan_clip, tmp_path):
                                                                                register="off", turns=1))
     assert res.camera_model["moving"] and not res.camera_model["registered"]
     assert "positions follow the camera" in res.camera_line()
-    err = _errors_mm(load_library(tmp_path / "lib"), truth)
+    err = ground_errors_mm(load_library(tmp_path / "lib"), truth)
     assert np.median(err) > 20 * MPP * 1000  # the feature matters: without it, tens of pixels off
 
 
 @pytest.mark.slow
 def test_still_subject_under_a_panning_camera_gets_a_still_track(tmp_path):
-    _write(tmp_path / "clip", frames=60, metres_per_pixel=MPP, pan=(1.0, 0.5), still=True)
+    write_frames(tmp_path / "clip", render_topdown(frames=60, metres_per_pixel=MPP, pan=(1.0, 0.5), still=True))
     res = extract(str(tmp_path / "clip"), str(tmp_path / "lib"), options=ExtractOptions(register="on", turns=1))
     lib = load_library(tmp_path / "lib")
     g = np.asarray(lib.ground) / 0.001  # pixels of the first frame
@@ -229,7 +215,7 @@ def test_still_subject_under_a_panning_camera_gets_a_still_track(tmp_path):
 
 
 def test_textureless_background_cannot_be_registered(tmp_path):
-    _write(tmp_path / "flat", frames=30, metres_per_pixel=MPP, pan=(1.0, 0.0), textured=False)
+    write_frames(tmp_path / "flat", render_topdown(frames=30, metres_per_pixel=MPP, pan=(1.0, 0.0), textured=False))
     with pytest.raises(VideoSpritesError, match=r"flat: frame \d+: the camera moves but the background has too "
                                                 r"little texture") as err:
         extract(str(tmp_path / "flat"), str(tmp_path / "lib"), options=ExtractOptions(register="on"))

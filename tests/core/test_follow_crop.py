@@ -16,23 +16,10 @@ from core.io.library import load_library
 from core.synth.follow_crop import render_follow_crop
 from core.synth.topdown import render_topdown
 
+from synth_frames import ground_errors_mm, write_frames
+
 MPP = 0.00125  # both renderers' floor scale
 FOOTAGE = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "footage")
-
-
-def _write(folder, frames):
-    folder.mkdir(parents=True)
-    truth = []
-    for bgr, row in frames:
-        cv2.imwrite(str(folder / f"f{row['index']:04d}.png"), bgr)
-        truth.append(row)
-    return truth
-
-
-def _errors_mm(lib, truth):
-    g = np.asarray(lib.ground, float)
-    t = np.array([truth[f]["ground"] for f in lib.source_frame])
-    return np.linalg.norm(g - t, axis=1) * 1000
 
 
 def _snapshot(folder):
@@ -49,19 +36,19 @@ def _snapshot(folder):
 @pytest.fixture(scope="module")
 def turning(tmp_path_factory):
     folder = tmp_path_factory.mktemp("turning") / "clip"
-    return folder, _write(folder, render_follow_crop(frames=60, turn=True))
+    return folder, write_frames(folder, render_follow_crop(frames=60, turn=True))
 
 
 @pytest.fixture(scope="module")
 def sliding(tmp_path_factory):
     folder = tmp_path_factory.mktemp("sliding") / "clip"
-    return folder, _write(folder, render_follow_crop(frames=90, turn=False))
+    return folder, write_frames(folder, render_follow_crop(frames=90, turn=False))
 
 
 @pytest.fixture(scope="module")
 def still(tmp_path_factory):
     folder = tmp_path_factory.mktemp("still") / "clip"
-    return folder, _write(folder, render_topdown(frames=90, metres_per_pixel=MPP))
+    return folder, write_frames(folder, render_topdown(frames=90, metres_per_pixel=MPP))
 
 
 def _to_first(row, first):
@@ -158,8 +145,8 @@ def test_following_crop_without_turning_registered_within_the_still_accuracy(sli
     assert res.camera_model["registered"]["frames"] == 90
     s_folder, s_truth = still
     extract(str(s_folder), str(tmp_path / "still"), options=ExtractOptions(scale=MPP, turns=1))
-    err = _errors_mm(load_library(tmp_path / "slide"), truth)
-    base = _errors_mm(load_library(tmp_path / "still"), s_truth)
+    err = ground_errors_mm(load_library(tmp_path / "slide"), truth)
+    base = ground_errors_mm(load_library(tmp_path / "still"), s_truth)
     assert len(err) >= 85
     # measured: median 0.08 mm against the still camera's 0.11, 95% 0.21 against 0.22
     assert np.median(err) < 1.5 * np.median(base), (np.median(err), np.median(base))
@@ -179,7 +166,7 @@ def test_still_clip_not_refused(still, tmp_path):
 
 
 def test_panning_clip_not_refused(tmp_path):
-    _write(tmp_path / "pan", render_topdown(frames=40, metres_per_pixel=MPP, pan=(1.5, -0.5)))
+    write_frames(tmp_path / "pan", render_topdown(frames=40, metres_per_pixel=MPP, pan=(1.5, -0.5)))
     m = check_turning(open_footage(str(tmp_path / "pan")))
     assert m["pairs"] == 10 and m["turning"] == 0.0
     assert max(abs(r) for r in m["rotation_deg_per_frame"]) < TURN_DEG_PER_FRAME / 10
